@@ -1,0 +1,249 @@
+//! `run`, `objects` and `bench sim`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use serde::Serialize;
+use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
+use stackplay::dataset::record::records_to_csv;
+use stackplay::env::{StackEnv, run_episodes};
+use stackplay::scene::Scene;
+use stackplay::sim::summary::RunSummary;
+
+use super::{progress, scene_path};
+
+/// Scripted policies the `run` command offers.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum PolicyArg {
+    /// The optimum plus Gaussian noise of `--sigma` action units.
+    Centred,
+    /// Uniform over the whole action space.
+    Random,
+}
+
+/// Arguments of `stackplay run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Theme object to stack (see `stackplay objects`).
+    #[arg(long)]
+    object: String,
+    #[arg(long, value_enum, default_value = "centred")]
+    policy: PolicyArg,
+    /// Noise of the centred policy, action units.
+    #[arg(long, default_value_t = 5.0)]
+    sigma: f32,
+    #[arg(long, default_value_t = 20)]
+    episodes: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the records (CSV with a header row) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        b = b.num_threads(t.max(1));
+    }
+    b.build().context("cannot start worker threads")
+}
+
+/// Runs a scripted policy on one object and writes/prints what happened.
+pub fn run(args: RunArgs) -> Result<()> {
+    let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
+    let theme = scene.theme(&args.object)?.clone();
+    if !(args.sigma.is_finite() && args.sigma >= 0.0) {
+        anyhow::bail!("--sigma must be a finite number >= 0, got {}", args.sigma);
+    }
+    let kind = match args.policy {
+        PolicyArg::Centred => Scripted::Centred { sigma: args.sigma },
+        PolicyArg::Random => Scripted::Random,
+    };
+    let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
+    let bar = progress(
+        u64::from(args.episodes),
+        args.quiet || args.json,
+        &args.object,
+    );
+    let records = pool(args.threads)?.install(|| {
+        run_episodes(
+            &scene,
+            &theme,
+            args.episodes,
+            args.seed,
+            |s| ScriptedPolicy::new(kind, optimum, n, s),
+            || bar.inc(1),
+        )
+    })?;
+    bar.finish_and_clear();
+    if let Some(out) = &args.out {
+        let bytes = records_to_csv(&records)?;
+        stackplay::fsutil::write_file_atomic(out, &bytes)
+            .with_context(|| format!("cannot write {}", out.display()))?;
+    }
+    let summary = RunSummary::of(&theme.pred, &records);
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        println!(
+            "{}: {} episodes, {} attempts, stacked {:.1}% (first attempt {:.1}%), mean episode reward {:.1}",
+            summary.object,
+            summary.episodes,
+            summary.attempts,
+            100.0 * summary.stacked_fraction,
+            100.0 * summary.first_attempt_fraction,
+            summary.mean_episode_reward
+        );
+        if let Some(out) = &args.out {
+            println!("records written to {}", out.display());
+        }
+    }
+    Ok(())
+}
+
+/// Arguments of `stackplay objects`.
+#[derive(Debug, Args)]
+pub struct ObjectsArgs {
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+/// Lists the objects a scene can use.
+pub fn objects(args: ObjectsArgs) -> Result<()> {
+    let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
+    if args.json {
+        let list: Vec<_> = scene.objects.iter().collect();
+        println!("{}", serde_json::to_string(&list)?);
+        return Ok(());
+    }
+    println!(
+        "objects in {} (scene `{}`):",
+        scene.objects.dir.display(),
+        scene.file.name
+    );
+    for o in scene.objects.iter() {
+        let mut roles = Vec::new();
+        if o.pred == scene.destination.pred {
+            roles.push("destination");
+        }
+        if scene.file.themes.contains(&o.pred) {
+            roles.push("theme");
+        }
+        println!(
+            "  {:<12} id {:<3} {:<18} rotat_sym {:<10} {:?}  {}",
+            o.pred,
+            o.type_id,
+            o.head,
+            format!("{:?}", o.rotat_sym),
+            o.shape,
+            roles.join(", ")
+        );
+    }
+    Ok(())
+}
+
+/// Arguments of `stackplay bench sim`.
+#[derive(Debug, Args)]
+pub struct BenchSimArgs {
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Episodes per object and thread setting.
+    #[arg(long, default_value_t = 64)]
+    episodes: u32,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct BenchRow {
+    attempts_per_s_1: f64,
+    attempts_per_s_all: f64,
+    physics_steps_per_attempt: f64,
+}
+
+/// Measures attempts per second, headless, on one thread and on all, for each theme object.
+pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
+    let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
+    let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
+    let kind = Scripted::Centred { sigma: 5.0 };
+    let mut rows = std::collections::BTreeMap::new();
+    let all = rayon::current_num_threads();
+    for name in &scene.file.themes {
+        let theme = scene.theme(name)?.clone();
+        // One thread: one environment, episodes back to back.
+        let mut env = StackEnv::new(&scene, &theme);
+        let start = Instant::now();
+        let mut attempts = 0u64;
+        for ep in 0..args.episodes {
+            let mut policy = ScriptedPolicy::new(kind, optimum, n, u64::from(ep));
+            let mut obs = env.reset(u64::from(ep));
+            loop {
+                let step = env.step(stackplay::env::Policy::act(&mut policy, obs))?;
+                attempts += 1;
+                obs = step.obs;
+                if step.done {
+                    break;
+                }
+            }
+        }
+        let one = attempts as f64 / start.elapsed().as_secs_f64();
+        let steps_per_attempt = env.physics_steps as f64 / attempts.max(1) as f64;
+        // All threads: the batch runner, as `run` uses it.
+        let start = Instant::now();
+        let recs = run_episodes(
+            &scene,
+            &theme,
+            args.episodes * all as u32,
+            0,
+            |s| ScriptedPolicy::new(kind, optimum, n, s),
+            || {},
+        )?;
+        let all_rate = recs.len() as f64 / start.elapsed().as_secs_f64();
+        rows.insert(
+            name.clone(),
+            BenchRow {
+                attempts_per_s_1: one,
+                attempts_per_s_all: all_rate,
+                physics_steps_per_attempt: steps_per_attempt,
+            },
+        );
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({ "objects": rows, "threads_all": all })
+        );
+    } else {
+        println!("headless attempts per second (centred policy, sigma 5; all = {all} threads)");
+        println!(
+            "{:<12} {:>12} {:>12} {:>14}",
+            "object", "1 thread", "all", "steps/attempt"
+        );
+        for (name, r) in &rows {
+            println!(
+                "{:<12} {:>12.0} {:>12.0} {:>14.1}",
+                name, r.attempts_per_s_1, r.attempts_per_s_all, r.physics_steps_per_attempt
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,3 @@
+//! Datasets of attempt records.
+
+pub mod record;

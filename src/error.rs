@@ -1,0 +1,73 @@
+//! Errors of configuration input: object files, scene files, command arguments.
+
+use std::path::{Path, PathBuf};
+
+/// A problem with an input file or value, naming the file, the place and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{}: cannot read: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}:{line}:{col}: {msg}", path.display())]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        col: usize,
+        msg: String,
+    },
+    #[error("{}: `{field}`: {problem}", path.display())]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        problem: String,
+    },
+    #[error("unknown object `{name}` (objects in {}: {known})", dir.display())]
+    UnknownObject {
+        name: String,
+        dir: PathBuf,
+        known: String,
+    },
+    #[error("{0}")]
+    Argument(String),
+}
+
+impl ConfigError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+
+    pub(crate) fn parse(path: &Path, e: &ron::error::SpannedError) -> Self {
+        Self::Parse {
+            path: path.to_path_buf(),
+            line: e.position.line,
+            col: e.position.col,
+            msg: e.code.to_string(),
+        }
+    }
+
+    pub(crate) fn invalid(path: &Path, field: &str, problem: impl Into<String>) -> Self {
+        Self::Invalid {
+            path: path.to_path_buf(),
+            field: field.to_owned(),
+            problem: problem.into(),
+        }
+    }
+}
+
+/// Errors unless `v` is finite and > 0.
+pub(crate) fn check_positive(path: &Path, field: &str, v: f32) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            path,
+            field,
+            format!("must be a finite number > 0, got {v}"),
+        ))
+    }
+}

@@ -1,0 +1,14 @@
+//! stackplay: can an agent tell that an object is of a kind it has never seen, only from how
+//! it behaves when the agent plays with it? A workbench for Krishnaswamy & Ghaffari (CogSci 2021).
+//!
+//! Data flow: objects and scenes (data files) -> the stacking world (`sim`, driven through
+//! `env`) -> attempt records (`dataset`) -> analysis and novelty detection.
+
+pub mod agents;
+pub mod dataset;
+pub mod env;
+pub mod error;
+pub mod fsutil;
+pub mod objects;
+pub mod scene;
+pub mod sim;

@@ -1,0 +1,348 @@
+//! Scene files (`scenes/*.ron`): the world and the rules of one experiment.
+//!
+//! A scene names its destination and theme objects (looked up in an objects directory,
+//! `assets/objects/` relative to the scene file by default), the physics settings, the
+//! action space, the attempt rules and the agent presets. `scenes/paper.ron` is the default.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{ConfigError, check_positive};
+use crate::objects::{ObjectDef, ObjectLibrary};
+
+/// The scene used when none is given.
+pub const DEFAULT_SCENE: &str = "scenes/paper.ron";
+
+/// Physics world settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Gravity along world Y, m/s^2 (negative is down).
+    #[serde(default = "d_gravity")]
+    pub gravity: f32,
+    /// Physics step, seconds; one step per App update.
+    #[serde(default = "d_dt")]
+    pub dt: f32,
+    /// Rapier solver iterations per step.
+    #[serde(default = "d_solver_iterations")]
+    pub solver_iterations: usize,
+    /// Rapier length unit (typical object size), metres.
+    #[serde(default = "d_length_unit")]
+    pub length_unit: f32,
+    /// Friction of the ground plane.
+    #[serde(default = "d_ground_friction")]
+    pub ground_friction: f32,
+    /// Angular damping of theme objects (stands in for rolling resistance).
+    #[serde(default)]
+    pub angular_damping: f32,
+    /// Linear damping of theme objects (air drag).
+    #[serde(default)]
+    pub linear_damping: f32,
+}
+
+fn d_gravity() -> f32 {
+    -9.81
+}
+fn d_dt() -> f32 {
+    0.02
+}
+fn d_solver_iterations() -> usize {
+    4
+}
+fn d_length_unit() -> f32 {
+    0.1
+}
+fn d_ground_friction() -> f32 {
+    0.5
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Self {
+            gravity: d_gravity(),
+            dt: d_dt(),
+            solver_iterations: d_solver_iterations(),
+            length_unit: d_length_unit(),
+            ground_friction: d_ground_friction(),
+            angular_damping: 0.0,
+            linear_damping: 0.0,
+        }
+    }
+}
+
+/// The action space: actions (a_x, a_z) in [0, n]^2, centred on the optimum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActionSpace {
+    /// Upper bound n of each action component.
+    #[serde(default = "d_n")]
+    pub n: f32,
+    /// The action that centres the theme on the destination (m_x, m_z); default n/2.
+    #[serde(default)]
+    pub optimum: Option<[f32; 2]>,
+    /// Destination widths per action unit: 0.01 makes one unit 1% of the destination's width.
+    #[serde(default = "d_unit")]
+    pub width_per_unit: f32,
+}
+
+fn d_n() -> f32 {
+    1000.0
+}
+fn d_unit() -> f32 {
+    0.01
+}
+
+impl ActionSpace {
+    /// The optimum action (m_x, m_z).
+    pub fn optimum(&self) -> [f32; 2] {
+        self.optimum.unwrap_or([self.n / 2.0, self.n / 2.0])
+    }
+}
+
+/// The jitter impulse given at release, the simulated hand letting go.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Jitter {
+    /// Impulse magnitude, N s, for an object of the reference footprint.
+    pub base: f32,
+    /// Footprint area (m^2) at which the magnitude equals `base`.
+    pub reference_footprint: f32,
+    /// Scale the magnitude by the object's footprint relative to the reference.
+    #[serde(default = "d_true")]
+    pub scale_with_footprint: bool,
+}
+
+fn d_true() -> bool {
+    true
+}
+
+/// When an attempt's physics ends.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settle {
+    /// Hard limit, simulated seconds.
+    pub limit_s: f32,
+    /// The theme counts as at rest after this long below both thresholds, seconds.
+    pub quiet_s: f32,
+    /// Linear speed below which the theme is still, m/s.
+    pub linear_threshold: f32,
+    /// Angular speed below which the theme is still, rad/s.
+    pub angular_threshold: f32,
+    /// A theme that has touched the ground (and not the destination) for this long has fallen, seconds.
+    pub ground_s: f32,
+}
+
+/// How theme objects are oriented at the start of an episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StartRotation {
+    /// Upright, identity rotation (the reference).
+    Identity,
+    /// A random rotation by multiples of 90 degrees about the world axes.
+    RandomAxisAligned,
+}
+
+/// Where the observation's centre of gravity is measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CogAt {
+    /// Where the theme was released (the reference).
+    Release,
+    /// Where the theme came to rest.
+    Settled,
+}
+
+/// An agent preset (used by training): free-form numeric settings by name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct AgentPreset {
+    /// What the preset is meant to produce.
+    #[serde(default)]
+    pub description: String,
+    /// Settings, e.g. `steps`, `noise`, `checkpoint_fraction`.
+    #[serde(default)]
+    pub settings: BTreeMap<String, f64>,
+}
+
+/// The scene file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename = "Scene", deny_unknown_fields)]
+pub struct SceneFile {
+    /// Short name of the scene.
+    pub name: String,
+    /// Objects directory, relative to the scene file.
+    #[serde(default = "d_objects_dir")]
+    pub objects_dir: String,
+    /// Name of the destination object (it is fixed in place).
+    pub destination: String,
+    /// Names of the objects the agent may try to stack.
+    pub themes: Vec<String>,
+    #[serde(default)]
+    pub physics: Physics,
+    pub action: ActionSpace,
+    /// Attempts per episode.
+    pub attempts_per_episode: u32,
+    pub jitter: Jitter,
+    pub settle: Settle,
+    #[serde(default = "d_start")]
+    pub start_rotation: StartRotation,
+    #[serde(default = "d_cog")]
+    pub cog_at: CogAt,
+    /// Gap left between the theme's lowest point and the surface it is placed on, metres.
+    #[serde(default = "d_gap")]
+    pub place_gap: f32,
+    #[serde(default)]
+    pub presets: BTreeMap<String, AgentPreset>,
+}
+
+fn d_objects_dir() -> String {
+    "../assets/objects".to_owned()
+}
+fn d_start() -> StartRotation {
+    StartRotation::Identity
+}
+fn d_cog() -> CogAt {
+    CogAt::Release
+}
+fn d_gap() -> f32 {
+    0.0005
+}
+
+/// A loaded scene: the file, its objects resolved, and where it came from.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The scene file's path.
+    pub path: PathBuf,
+    pub file: SceneFile,
+    /// Every object of the objects directory (themes are a subset).
+    pub objects: ObjectLibrary,
+    /// The destination object.
+    pub destination: ObjectDef,
+    /// FNV-1a hash of the scene file's bytes, to tie outputs to their scene.
+    pub hash: String,
+}
+
+impl Scene {
+    /// Reads, parses and validates a scene file and the objects it names.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let bytes = std::fs::read(path).map_err(|e| ConfigError::io(path, e))?;
+        let text = String::from_utf8(bytes.clone())
+            .map_err(|_| ConfigError::invalid(path, "file", "is not UTF-8 text"))?;
+        let file: SceneFile = ron::from_str(&text).map_err(|e| ConfigError::parse(path, &e))?;
+        file.validate(path)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let objects = ObjectLibrary::load_dir(&base.join(&file.objects_dir))?;
+        let destination = objects.get(&file.destination)?.clone();
+        for theme in &file.themes {
+            objects.get(theme)?;
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+            objects,
+            destination,
+            hash: fnv1a_hex(&bytes),
+        })
+    }
+
+    /// The theme object called `name`: it must be an object of the scene's directory.
+    pub fn theme(&self, name: &str) -> Result<&ObjectDef, ConfigError> {
+        self.objects.get(name)
+    }
+}
+
+impl SceneFile {
+    fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let p = &self.physics;
+        if !(p.gravity.is_finite() && p.gravity < 0.0) {
+            return Err(ConfigError::invalid(
+                path,
+                "physics.gravity",
+                "must be a finite negative number",
+            ));
+        }
+        check_positive(path, "physics.dt", p.dt)?;
+        check_positive(path, "physics.length_unit", p.length_unit)?;
+        if p.solver_iterations == 0 {
+            return Err(ConfigError::invalid(
+                path,
+                "physics.solver_iterations",
+                "must be at least 1",
+            ));
+        }
+        for (field, v) in [
+            ("physics.ground_friction", p.ground_friction),
+            ("physics.angular_damping", p.angular_damping),
+            ("physics.linear_damping", p.linear_damping),
+            ("place_gap", self.place_gap),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError::invalid(
+                    path,
+                    field,
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
+            }
+        }
+        check_positive(path, "action.n", self.action.n)?;
+        check_positive(path, "action.width_per_unit", self.action.width_per_unit)?;
+        let [mx, mz] = self.action.optimum();
+        if ![mx, mz]
+            .iter()
+            .all(|m| m.is_finite() && (0.0..=self.action.n).contains(m))
+        {
+            return Err(ConfigError::invalid(
+                path,
+                "action.optimum",
+                "must lie in [0, n] on both axes",
+            ));
+        }
+        if self.attempts_per_episode == 0 {
+            return Err(ConfigError::invalid(
+                path,
+                "attempts_per_episode",
+                "must be at least 1",
+            ));
+        }
+        check_positive(
+            path,
+            "jitter.reference_footprint",
+            self.jitter.reference_footprint,
+        )?;
+        if !(self.jitter.base.is_finite() && self.jitter.base >= 0.0) {
+            return Err(ConfigError::invalid(
+                path,
+                "jitter.base",
+                "must be a finite number >= 0",
+            ));
+        }
+        let s = &self.settle;
+        for (field, v) in [
+            ("settle.limit_s", s.limit_s),
+            ("settle.quiet_s", s.quiet_s),
+            ("settle.linear_threshold", s.linear_threshold),
+            ("settle.angular_threshold", s.angular_threshold),
+            ("settle.ground_s", s.ground_s),
+        ] {
+            check_positive(path, field, v)?;
+        }
+        if self.themes.is_empty() {
+            return Err(ConfigError::invalid(
+                path,
+                "themes",
+                "name at least one theme object",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// FNV-1a 64-bit hash as 16 hex digits: a stable fingerprint of a file's bytes.
+pub fn fnv1a_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}

@@ -1,0 +1,172 @@
+//! Shape geometry the attempt cycle needs: extents of a rotated shape, and the action-to-offset map.
+
+use bevy::math::{Quat, Vec3};
+
+use crate::objects::{Axis, Shape};
+
+/// The furthest extent of `shape`, rotated by `rot`, along the unit direction `dir`
+/// (the support function, relative to the body origin).
+pub fn support(shape: &Shape, rot: Quat, dir: Vec3) -> f32 {
+    let local = rot.inverse() * dir;
+    match shape {
+        Shape::Cuboid { size } => {
+            0.5 * (size[0] * local.x.abs() + size[1] * local.y.abs() + size[2] * local.z.abs())
+        }
+        Shape::Ball { diameter } => 0.5 * diameter,
+        Shape::Cylinder { diameter, height } => {
+            let radial = (1.0 - local.y * local.y).max(0.0).sqrt();
+            0.5 * height * local.y.abs() + 0.5 * diameter * radial
+        }
+        Shape::Capsule { diameter, length } => {
+            0.5 * (length - diameter) * local.y.abs() + 0.5 * diameter
+        }
+        Shape::Cone { diameter, height } => {
+            let radial = (1.0 - local.y * local.y).max(0.0).sqrt();
+            let apex = 0.5 * height * local.y;
+            let base = -0.5 * height * local.y + 0.5 * diameter * radial;
+            apex.max(base)
+        }
+        Shape::ConvexHull { points } => points
+            .iter()
+            .map(|p| Vec3::from_array(*p).dot(local))
+            .fold(f32::NEG_INFINITY, f32::max),
+    }
+}
+
+/// World-aligned bounding box (min, max corners) of `shape` rotated by `rot`, relative to its origin.
+pub fn aabb(shape: &Shape, rot: Quat) -> (Vec3, Vec3) {
+    let axes = [Vec3::X, Vec3::Y, Vec3::Z];
+    let hi = axes.map(|a| support(shape, rot, a));
+    let lo = axes.map(|a| -support(shape, rot, -a));
+    (Vec3::from_array(lo), Vec3::from_array(hi))
+}
+
+/// Bounding box of the shape in its own frame.
+pub fn local_aabb(shape: &Shape) -> (Vec3, Vec3) {
+    aabb(shape, Quat::IDENTITY)
+}
+
+/// Horizontal offset (x, z) of the theme from the destination's centre, metres, for one action.
+///
+/// One action unit moves the theme by `width_per_unit` destination widths; the optimum is centred.
+pub fn action_to_offset(
+    action: [f32; 2],
+    optimum: [f32; 2],
+    dest_width: f32,
+    width_per_unit: f32,
+) -> [f32; 2] {
+    [
+        dest_width * width_per_unit * (action[0] - optimum[0]),
+        dest_width * width_per_unit * (action[1] - optimum[1]),
+    ]
+}
+
+/// The body axis as a unit vector in the object's frame.
+pub fn axis_vector(axis: Axis) -> Vec3 {
+    match axis {
+        Axis::X => Vec3::X,
+        Axis::Y => Vec3::Y,
+        Axis::Z => Vec3::Z,
+    }
+}
+
+/// Angle (radians) between world up and the object's up axis.
+pub fn tilt(rot: Quat) -> f32 {
+    (rot * Vec3::Y).dot(Vec3::Y).clamp(-1.0, 1.0).acos()
+}
+
+/// Direction of the release jitter, horizontal and of unit length.
+///
+/// With exactly one axis of rotational symmetry the push is perpendicular to it (the world
+/// axis crossed with world up), so a lying cylinder is made to roll; when that is degenerate
+/// (the axis is vertical) or the object has any other symmetry, `random_angle` picks it.
+pub fn jitter_direction(rotat_sym: &[Axis], rot: Quat, random_angle: f32) -> Vec3 {
+    if let [axis] = rotat_sym {
+        let dir = (rot * axis_vector(*axis)).cross(Vec3::Y);
+        let horizontal = Vec3::new(dir.x, 0.0, dir.z);
+        if horizontal.length() > 1e-3 {
+            return horizontal.normalize();
+        }
+    }
+    Vec3::new(random_angle.cos(), 0.0, random_angle.sin())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f32::consts::FRAC_PI_2;
+
+    /// Within 0.1 mm: the support of a rotated round shape loses precision near its poles.
+    fn close(a: f32, b: f32) -> bool {
+        (a - b).abs() < 1e-4
+    }
+
+    #[test]
+    fn optimum_action_is_centred_and_one_unit_is_one_percent_of_the_width() {
+        assert_eq!(
+            action_to_offset([500.0, 500.0], [500.0, 500.0], 0.1, 0.01),
+            [0.0, 0.0]
+        );
+        let [x, z] = action_to_offset([501.0, 400.0], [500.0, 500.0], 0.1, 0.01);
+        assert!(close(x, 0.001) && close(z, -0.1), "100 units are one width");
+        let [x, z] = action_to_offset([750.0, 750.0], [750.0, 750.0], 0.1, 0.01);
+        assert!(close(x, 0.0) && close(z, 0.0));
+        let [x, _] = action_to_offset([0.0, 0.0], [500.0, 500.0], 0.1, 0.01);
+        assert!(close(x, -0.5), "action 0 is five widths left");
+    }
+
+    #[test]
+    fn rotated_extents_match_the_shapes() {
+        let cube = Shape::Cuboid {
+            size: [0.1, 0.1, 0.1],
+        };
+        let (lo, hi) = aabb(&cube, Quat::from_rotation_z(std::f32::consts::FRAC_PI_4));
+        assert!(close(hi.y, 0.05 * 2f32.sqrt()) && close(lo.y, -0.05 * 2f32.sqrt()));
+        assert!(close(hi.z, 0.05));
+        let cyl = Shape::Cylinder {
+            diameter: 0.1,
+            height: 0.2,
+        };
+        let (lo, hi) = aabb(&cyl, Quat::from_rotation_x(FRAC_PI_2));
+        assert!(close(lo.y, -0.05) && close(hi.z, 0.1) && close(hi.x, 0.05));
+        let capsule = Shape::Capsule {
+            diameter: 0.05,
+            length: 0.1,
+        };
+        assert!(close(local_aabb(&capsule).1.y, 0.05) && close(local_aabb(&capsule).1.x, 0.025));
+        let cone = Shape::Cone {
+            diameter: 0.1,
+            height: 0.1,
+        };
+        assert!(close(local_aabb(&cone).1.y, 0.05) && close(local_aabb(&cone).0.y, -0.05));
+    }
+
+    #[test]
+    fn one_symmetry_axis_pushes_perpendicular_to_it() {
+        // A cylinder lying along world X is pushed along Z, whatever the random angle.
+        let lying = Quat::from_rotation_z(FRAC_PI_2);
+        let d = jitter_direction(&[Axis::Y], lying, 1.0);
+        assert!(close(d.x, 0.0) && close(d.y, 0.0) && close(d.z.abs(), 1.0));
+        // Upright: the axis is vertical, so the random angle decides.
+        let d = jitter_direction(&[Axis::Y], Quat::IDENTITY, FRAC_PI_2);
+        assert!(close(d.x, 0.0) && close(d.z, 1.0));
+    }
+
+    #[test]
+    fn full_symmetry_pushes_in_the_random_horizontal_direction() {
+        let d = jitter_direction(
+            &[Axis::X, Axis::Y, Axis::Z],
+            Quat::from_rotation_z(0.3),
+            0.0,
+        );
+        assert!(close(d.x, 1.0) && close(d.y, 0.0) && close(d.z, 0.0));
+        let d = jitter_direction(&[], Quat::IDENTITY, std::f32::consts::PI);
+        assert!(close(d.x, -1.0));
+    }
+
+    #[test]
+    fn tilt_is_zero_upright_and_a_right_angle_on_the_side() {
+        assert!(close(tilt(Quat::IDENTITY), 0.0));
+        assert!(close(tilt(Quat::from_rotation_x(FRAC_PI_2)), FRAC_PI_2));
+    }
+}

@@ -1,0 +1,500 @@
+//! The stacking world as a bevy plugin: spawning, the attempt state machine, judging,
+//! observation and reward. It knows nothing about rendering; the window adds that on top.
+//!
+//! One attempt: the theme is picked up as it lies, placed at the action's offset with its
+//! lowest point just on the destination's top (or on the ground beside it on a miss),
+//! released with a jitter impulse, simulated until it rests, has lain on the ground for a
+//! while, or the settle limit passes, then judged.
+
+pub mod geometry;
+pub mod rules;
+pub mod summary;
+
+use bevy::prelude::*;
+use bevy_rapier3d::prelude::*;
+use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::dataset::record::EpisodeRecord;
+use crate::objects::{ObjectDef, Shape};
+use crate::scene::{CogAt, Scene, SceneFile, StartRotation};
+pub use rules::{Outcome, reward};
+
+/// Everything the plugin needs from a scene, with the theme object chosen.
+#[derive(Resource, Debug, Clone)]
+pub struct SimSettings {
+    pub scene: SceneFile,
+    pub destination: ObjectDef,
+    pub theme: ObjectDef,
+}
+
+impl SimSettings {
+    /// Settings for stacking `theme` on the scene's destination.
+    pub fn new(scene: &Scene, theme: &ObjectDef) -> Self {
+        Self {
+            scene: scene.file.clone(),
+            destination: scene.destination.clone(),
+            theme: theme.clone(),
+        }
+    }
+
+    /// The destination's width along x, metres.
+    pub fn dest_width(&self) -> f32 {
+        let (lo, hi) = geometry::local_aabb(&self.destination.shape);
+        hi.x - lo.x
+    }
+
+    fn jitter_magnitude(&self) -> f32 {
+        let j = &self.scene.jitter;
+        if j.scale_with_footprint {
+            j.base * self.theme.footprint_area() / j.reference_footprint
+        } else {
+            j.base
+        }
+    }
+}
+
+/// Marks the destination object.
+#[derive(Component)]
+pub struct Destination;
+
+/// Marks the theme object being stacked.
+#[derive(Component)]
+pub struct Theme;
+
+/// Marks the ground.
+#[derive(Component)]
+pub struct Ground;
+
+/// Where the attempt cycle stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// No episode has begun.
+    #[default]
+    NoEpisode,
+    /// Waiting for the next action.
+    Ready,
+    /// The theme was released; physics runs until it rests.
+    Settling,
+    /// The episode ended (a stack, or the last attempt); waiting for a reset.
+    EpisodeOver,
+}
+
+/// The state before release of the attempt in flight, and its settling counters.
+#[derive(Debug, Clone, Copy, Default)]
+struct InFlight {
+    rot_before: Quat,
+    action: [f32; 2],
+    jitter: Vec3,
+    release_pos: Vec3,
+    steps: u32,
+    quiet_steps: u32,
+    ground_steps: u32,
+    touched_dest: bool,
+}
+
+/// A finished attempt: its record, outcome and the observation after it.
+#[derive(Debug, Clone, Copy)]
+pub struct AttemptResult {
+    pub record: EpisodeRecord,
+    pub outcome: Outcome,
+    pub obs: [f32; 3],
+    pub done: bool,
+    /// Physics steps the attempt took.
+    pub steps: u32,
+}
+
+/// The attempt state machine, driven by whoever supplies actions (an agent, a person, a test).
+#[derive(Resource, Debug)]
+pub struct AttemptCycle {
+    phase: Phase,
+    episode: u32,
+    attempt: u32,
+    cum_reward: f64,
+    rng: ChaCha8Rng,
+    episode_request: Option<(u32, u64)>,
+    pending: Option<[f32; 2]>,
+    finished: Option<AttemptResult>,
+    flight: InFlight,
+}
+
+impl Default for AttemptCycle {
+    fn default() -> Self {
+        Self {
+            phase: Phase::NoEpisode,
+            episode: 0,
+            attempt: 0,
+            cum_reward: 0.0,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            episode_request: None,
+            pending: None,
+            finished: None,
+            flight: InFlight::default(),
+        }
+    }
+}
+
+impl AttemptCycle {
+    /// Asks for a fresh episode numbered `episode`, its random choices drawn from `seed`.
+    pub fn request_episode(&mut self, episode: u32, seed: u64) {
+        self.episode_request = Some((episode, seed));
+        self.finished = None;
+        self.pending = None;
+    }
+
+    /// Queues the next action; it is taken when the cycle is `Ready`.
+    pub fn submit_action(&mut self, action: [f32; 2]) {
+        self.pending = Some(action);
+    }
+
+    /// Takes the result of the last finished attempt, if there is one.
+    pub fn take_finished(&mut self) -> Option<AttemptResult> {
+        self.finished.take()
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Attempts made in the current episode.
+    pub fn attempt(&self) -> u32 {
+        self.attempt
+    }
+
+    /// The current episode number.
+    pub fn episode(&self) -> u32 {
+        self.episode
+    }
+}
+
+/// System sets of the attempt cycle, in the order they run within `Update`.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum CycleSet {
+    Spawn,
+    Judge,
+    Act,
+}
+
+/// The stacking world: ground, destination, theme, physics at a fixed step, the attempt cycle.
+///
+/// One physics step runs per `App::update`; no wall-clock time is read anywhere.
+pub struct StackingPlugin {
+    pub settings: SimSettings,
+}
+
+impl Plugin for StackingPlugin {
+    fn build(&self, app: &mut App) {
+        let s = &self.settings;
+        let physics = &s.scene.physics;
+        let integration_parameters = IntegrationParameters {
+            dt: physics.dt,
+            length_unit: physics.length_unit,
+            num_solver_iterations: physics.solver_iterations,
+            ..default()
+        };
+        let mut rapier_configuration = RapierConfiguration::new(physics.length_unit);
+        rapier_configuration.gravity = Vec3::new(0.0, physics.gravity, 0.0);
+        app.insert_resource(
+            RapierContextInitialization::InitializeDefaultRapierContext {
+                integration_parameters,
+                rapier_configuration,
+            },
+        )
+        .add_plugins(RapierPhysicsPlugin::<NoUserData>::default())
+        .insert_resource(TimestepMode::Fixed {
+            dt: physics.dt,
+            substeps: 1,
+        })
+        .insert_resource(s.clone())
+        .init_resource::<AttemptCycle>()
+        .configure_sets(
+            Update,
+            (CycleSet::Spawn, CycleSet::Judge, CycleSet::Act).chain(),
+        )
+        .add_systems(Startup, spawn_static_world)
+        .add_systems(Update, spawn_episode.in_set(CycleSet::Spawn))
+        .add_systems(Update, judge_attempt.in_set(CycleSet::Judge))
+        .add_systems(Update, start_attempt.in_set(CycleSet::Act));
+    }
+}
+
+/// The rapier collider of an object's shape.
+pub fn collider(shape: &Shape) -> Collider {
+    match shape {
+        Shape::Cuboid { size } => Collider::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0),
+        Shape::Ball { diameter } => Collider::ball(diameter / 2.0),
+        Shape::Cylinder { diameter, height } => Collider::cylinder(height / 2.0, diameter / 2.0),
+        Shape::Capsule { diameter, length } => {
+            Collider::capsule_y((length - diameter) / 2.0, diameter / 2.0)
+        }
+        Shape::Cone { diameter, height } => Collider::cone(height / 2.0, diameter / 2.0),
+        Shape::ConvexHull { points } => {
+            let pts: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
+            // Validation guarantees >= 4 finite points; a degenerate (flat) hull falls back to its box.
+            Collider::convex_hull(&pts).unwrap_or_else(|| {
+                let (lo, hi) = geometry::local_aabb(shape);
+                let h = (hi - lo).max(Vec3::splat(1e-4)) / 2.0;
+                Collider::cuboid(h.x, h.y, h.z)
+            })
+        }
+    }
+}
+
+fn material_bundle(def: &ObjectDef) -> (Collider, Friction, Restitution, ColliderMassProperties) {
+    (
+        collider(&def.shape),
+        Friction::coefficient(def.material.friction),
+        Restitution::coefficient(def.material.restitution),
+        ColliderMassProperties::Density(def.material.density),
+    )
+}
+
+/// Height of the destination's top surface, metres.
+fn dest_top(settings: &SimSettings) -> f32 {
+    let (lo, hi) = geometry::local_aabb(&settings.destination.shape);
+    hi.y - lo.y
+}
+
+fn spawn_static_world(mut commands: Commands, settings: Res<SimSettings>) {
+    let ground_half = 5.0;
+    commands.spawn((
+        Ground,
+        Name::new("ground"),
+        RigidBody::Fixed,
+        Collider::cuboid(ground_half, 0.5, ground_half),
+        Friction::coefficient(settings.scene.physics.ground_friction),
+        Transform::from_xyz(0.0, -0.5, 0.0),
+    ));
+    let (lo, _) = geometry::local_aabb(&settings.destination.shape);
+    commands.spawn((
+        Destination,
+        Name::new(settings.destination.pred.clone()),
+        RigidBody::Fixed,
+        material_bundle(&settings.destination),
+        Transform::from_xyz(0.0, -lo.y, 0.0),
+    ));
+}
+
+/// Where a theme waits at the start of an episode: on the ground, three widths from the destination.
+fn home_position(settings: &SimSettings, rot: Quat) -> Vec3 {
+    let (lo, _) = geometry::aabb(&settings.theme.shape, rot);
+    Vec3::new(
+        -3.0 * settings.dest_width(),
+        -lo.y + settings.scene.place_gap,
+        0.0,
+    )
+}
+
+fn start_rotation(mode: StartRotation, rng: &mut ChaCha8Rng) -> Quat {
+    match mode {
+        StartRotation::Identity => Quat::IDENTITY,
+        StartRotation::RandomAxisAligned => {
+            let quarter = |r: &mut ChaCha8Rng| {
+                f32::from(r.random_range(0u8..4)) * std::f32::consts::FRAC_PI_2
+            };
+            let (x, y, z) = (quarter(rng), quarter(rng), quarter(rng));
+            Quat::from_euler(EulerRot::XYZ, x, y, z)
+        }
+    }
+}
+
+fn spawn_episode(
+    mut commands: Commands,
+    mut cycle: ResMut<AttemptCycle>,
+    settings: Res<SimSettings>,
+    themes: Query<Entity, With<Theme>>,
+) {
+    let Some((episode, seed)) = cycle.episode_request.take() else {
+        return;
+    };
+    for e in &themes {
+        commands.entity(e).despawn();
+    }
+    cycle.rng = ChaCha8Rng::seed_from_u64(seed);
+    let rot = start_rotation(settings.scene.start_rotation, &mut cycle.rng);
+    let physics = &settings.scene.physics;
+    commands.spawn((
+        Theme,
+        Name::new(settings.theme.pred.clone()),
+        RigidBody::Dynamic,
+        material_bundle(&settings.theme),
+        Velocity::zero(),
+        ExternalImpulse::default(),
+        Damping {
+            linear_damping: physics.linear_damping,
+            angular_damping: physics.angular_damping,
+        },
+        Transform::from_translation(home_position(&settings, rot)).with_rotation(rot),
+    ));
+    cycle.episode = episode;
+    cycle.attempt = 0;
+    cycle.cum_reward = 0.0;
+    cycle.phase = Phase::Ready;
+}
+
+fn start_attempt(
+    mut cycle: ResMut<AttemptCycle>,
+    settings: Res<SimSettings>,
+    mut theme: Query<(&mut Transform, &mut Velocity, &mut ExternalImpulse), With<Theme>>,
+) {
+    if cycle.phase != Phase::Ready {
+        return;
+    }
+    let Some(action) = cycle.pending.take() else {
+        return;
+    };
+    let Ok((mut transform, mut velocity, mut impulse)) = theme.single_mut() else {
+        return;
+    };
+    let s = &*settings;
+    let rot = transform.rotation;
+    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
+    let [off_x, off_z] = geometry::action_to_offset(
+        action,
+        s.scene.action.optimum(),
+        s.dest_width(),
+        s.scene.action.width_per_unit,
+    );
+    let centre = Vec3::new(off_x, 0.0, off_z);
+    let (dlo, dhi) = geometry::local_aabb(&s.destination.shape);
+    let overlaps = centre.x + lo.x < dhi.x
+        && centre.x + hi.x > dlo.x
+        && centre.z + lo.z < dhi.z
+        && centre.z + hi.z > dlo.z;
+    let surface = if overlaps { dest_top(s) } else { 0.0 };
+    let pos = Vec3::new(
+        off_x - 0.5 * (lo.x + hi.x),
+        surface - lo.y + s.scene.place_gap,
+        off_z - 0.5 * (lo.z + hi.z),
+    );
+    let angle = cycle.rng.random_range(0.0..std::f32::consts::TAU);
+    let jitter = geometry::jitter_direction(&s.theme.rotat_sym, rot, angle) * s.jitter_magnitude();
+    transform.translation = pos;
+    *velocity = Velocity::zero();
+    impulse.impulse = jitter;
+    impulse.torque_impulse = Vec3::ZERO;
+    cycle.flight = InFlight {
+        rot_before: rot,
+        action,
+        jitter,
+        release_pos: pos,
+        ..default()
+    };
+    cycle.phase = Phase::Settling;
+}
+
+fn in_contact(ctx: &RapierContext, a: Entity, b: Entity) -> bool {
+    ctx.contact_pair(a, b)
+        .is_some_and(|p| p.has_any_active_contact())
+}
+
+fn euler(rot: Quat) -> [f64; 3] {
+    let (x, y, z) = rot.to_euler(EulerRot::XYZ);
+    [f64::from(x), f64::from(y), f64::from(z)]
+}
+
+fn v3(v: Vec3) -> [f64; 3] {
+    [f64::from(v.x), f64::from(v.y), f64::from(v.z)]
+}
+
+fn judge_attempt(
+    mut cycle: ResMut<AttemptCycle>,
+    settings: Res<SimSettings>,
+    context: ReadRapierContext,
+    theme: Query<(Entity, &Transform, &Velocity), With<Theme>>,
+    dest: Query<Entity, With<Destination>>,
+    ground: Query<Entity, With<Ground>>,
+) {
+    if cycle.phase != Phase::Settling {
+        return;
+    }
+    let (Ok((theme_e, transform, velocity)), Ok(dest_e), Ok(ground_e), Ok(ctx)) = (
+        theme.single(),
+        dest.single(),
+        ground.single(),
+        context.single(),
+    ) else {
+        return;
+    };
+    let s = &*settings;
+    let rules = &s.scene.settle;
+    let dt = s.scene.physics.dt;
+    let on_dest = in_contact(&ctx, theme_e, dest_e);
+    let on_ground = in_contact(&ctx, theme_e, ground_e);
+    let f = &mut cycle.flight;
+    f.steps += 1;
+    f.touched_dest |= on_dest;
+    let still = velocity.linear.length() < rules.linear_threshold
+        && velocity.angular.length() < rules.angular_threshold;
+    f.quiet_steps = if still { f.quiet_steps + 1 } else { 0 };
+    f.ground_steps = if on_ground && !on_dest {
+        f.ground_steps + 1
+    } else {
+        0
+    };
+    let secs = |n: u32| n as f32 * dt;
+    let lost = transform.translation.y < -1.0;
+    let settled = secs(f.quiet_steps) >= rules.quiet_s
+        || secs(f.ground_steps) >= rules.ground_s
+        || secs(f.steps) >= rules.limit_s
+        || lost;
+    if !settled {
+        return;
+    }
+    let flight = *f;
+    let top = dest_top(s);
+    let stacked = on_dest && !on_ground && !lost && transform.translation.y > top;
+    let outcome = if stacked {
+        Outcome::Stacked
+    } else if flight.touched_dest {
+        Outcome::Fell
+    } else {
+        Outcome::Missed
+    };
+    cycle.attempt += 1;
+    let attempt = cycle.attempt;
+    let max_attempts = s.scene.attempts_per_episode;
+    let r = reward(outcome, attempt, max_attempts);
+    cycle.cum_reward += r;
+    let cog_pos = match s.scene.cog_at {
+        CogAt::Release => flight.release_pos,
+        CogAt::Settled => transform.translation,
+    };
+    let width = s.dest_width();
+    let height = if stacked { 2.0 } else { 1.0 };
+    let obs = [height, cog_pos.x / width, cog_pos.z / width];
+    let rot = transform.rotation;
+    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
+    let record = EpisodeRecord {
+        episode: cycle.episode,
+        theme_type: s.theme.type_id,
+        dest_type: s.destination.type_id,
+        rot_before: euler(flight.rot_before),
+        tilt_before: f64::from(geometry::tilt(flight.rot_before)),
+        action: [f64::from(flight.action[0]), f64::from(flight.action[1])],
+        rot_after: euler(rot),
+        tilt_after: f64::from(geometry::tilt(rot)),
+        jitter: v3(flight.jitter),
+        centre_after: v3(transform.translation),
+        bbox_size: v3(hi - lo),
+        observation: obs.map(f64::from),
+        reward: r,
+        cum_reward: cycle.cum_reward,
+        cum_mean_reward: cycle.cum_reward / f64::from(attempt),
+    };
+    let done = stacked || attempt >= max_attempts;
+    cycle.phase = if done {
+        Phase::EpisodeOver
+    } else {
+        Phase::Ready
+    };
+    cycle.finished = Some(AttemptResult {
+        record,
+        outcome,
+        obs,
+        done,
+        steps: flight.steps,
+    });
+}
