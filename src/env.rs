@@ -5,8 +5,8 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use bevy::app::App;
-use bevy::prelude::{MinimalPlugins, TransformPlugin};
-use bevy::time::TimeUpdateStrategy;
+use bevy::app::TaskPoolOptions;
+use bevy::time::{TimePlugin, TimeUpdateStrategy};
 use rayon::prelude::*;
 
 use crate::dataset::record::EpisodeRecord;
@@ -59,7 +59,10 @@ impl StackEnv {
         let settings = SimSettings::new(scene, theme);
         let dt = settings.scene.physics.dt;
         let mut app = App::new();
-        app.add_plugins((MinimalPlugins, TransformPlugin))
+        // MinimalPlugins less its per-update task-pool ticking (a fifth of a step's cost here):
+        // the pools exist for any system that asks, but nothing async runs headless.
+        TaskPoolOptions::default().create_default_pools();
+        app.add_plugins(TimePlugin)
             .add_plugins(StackingPlugin {
                 settings: settings.clone(),
             })

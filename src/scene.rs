@@ -130,7 +130,7 @@ pub struct Settle {
     pub linear_threshold: f32,
     /// Angular speed below which the theme is still, rad/s.
     pub angular_threshold: f32,
-    /// A theme that has touched the ground (and not the destination) for this long has fallen, seconds.
+    /// A theme that has touched the ground for this long has fallen, seconds (a stack never touches it).
     pub ground_s: f32,
 }
 

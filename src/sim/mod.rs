@@ -429,11 +429,8 @@ fn judge_attempt(
     let still = velocity.linear.length() < rules.linear_threshold
         && velocity.angular.length() < rules.angular_threshold;
     f.quiet_steps = if still { f.quiet_steps + 1 } else { 0 };
-    f.ground_steps = if on_ground && !on_dest {
-        f.ground_steps + 1
-    } else {
-        0
-    };
+    // Once on the ground the theme cannot end up stacked (a stack needs it off the ground).
+    f.ground_steps = if on_ground { f.ground_steps + 1 } else { 0 };
     let secs = |n: u32| n as f32 * dt;
     let lost = transform.translation.y < -1.0;
     let settled = secs(f.quiet_steps) >= rules.quiet_s
