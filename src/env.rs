@@ -27,6 +27,8 @@ pub enum EnvError {
     Stuck(u32),
     #[error("environment worker thread stopped")]
     WorkerGone,
+    #[error("policy failed: {0}")]
+    Policy(#[source] Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// What one step returns: the observation after it, its reward, whether the episode ended,
@@ -152,10 +154,10 @@ impl StackEnv {
     }
 }
 
-/// A policy that chooses an action from an observation; `rng_seed` makes it reproducible.
+/// A policy that chooses an action in [0, n]^2 from an observation.
 pub trait Policy {
     /// The action for `obs`.
-    fn act(&mut self, obs: [f32; 3]) -> [f32; 2];
+    fn act(&mut self, obs: [f32; 3]) -> Result<[f32; 2], EnvError>;
 }
 
 /// Seed of episode `episode` of a run seeded with `seed`: independent of how episodes are
@@ -195,7 +197,7 @@ pub fn run_episodes<P: Policy>(
                 let mut policy = make_policy(s);
                 let mut obs = env.reset_episode(episode, s);
                 loop {
-                    let step = env.step(policy.act(obs))?;
+                    let step = env.step(policy.act(obs)?)?;
                     rows.push(step.record);
                     obs = step.obs;
                     if step.done {

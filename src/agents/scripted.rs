@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use crate::env::Policy;
+use crate::env::{EnvError, Policy};
 
 /// Which scripted policy to run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -39,7 +39,7 @@ impl ScriptedPolicy {
 }
 
 impl Policy for ScriptedPolicy {
-    fn act(&mut self, _obs: [f32; 3]) -> [f32; 2] {
+    fn act(&mut self, _obs: [f32; 3]) -> Result<[f32; 2], EnvError> {
         let n = self.n;
         match self.kind {
             Scripted::Centred { sigma } => {
@@ -48,12 +48,12 @@ impl Policy for ScriptedPolicy {
                     let noise = normal.map_or(0.0, |d| d.sample(&mut self.rng));
                     (m + noise).clamp(0.0, n)
                 };
-                [draw(self.optimum[0]), draw(self.optimum[1])]
+                Ok([draw(self.optimum[0]), draw(self.optimum[1])])
             }
-            Scripted::Random => [
+            Scripted::Random => Ok([
                 self.rng.random_range(0.0..=n),
                 self.rng.random_range(0.0..=n),
-            ],
+            ]),
         }
     }
 }

@@ -197,7 +197,7 @@ pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
             let mut policy = ScriptedPolicy::new(kind, optimum, n, u64::from(ep));
             let mut obs = env.reset(u64::from(ep));
             loop {
-                let step = env.step(stackplay::env::Policy::act(&mut policy, obs))?;
+                let step = env.step(stackplay::env::Policy::act(&mut policy, obs)?)?;
                 attempts += 1;
                 obs = step.obs;
                 if step.done {
