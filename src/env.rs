@@ -212,6 +212,38 @@ pub fn run_episodes<P: Policy>(
     Ok(per_shard?.into_iter().flatten().collect())
 }
 
+/// Runs episodes of `theme` on one environment until `attempts` attempts are recorded, as
+/// the paper's evaluation runs of a fixed number of timesteps (the last episode may be cut
+/// short). Episode i is seeded by `episode_seed(seed, i)`, its policy by `make_policy`.
+pub fn run_attempts<P: Policy>(
+    scene: &Scene,
+    theme: &ObjectDef,
+    attempts: usize,
+    seed: u64,
+    mut make_policy: impl FnMut(u64) -> P,
+    progress: impl Fn(),
+) -> Result<Vec<EpisodeRecord>, EnvError> {
+    let mut env = StackEnv::new(scene, theme);
+    let mut rows = Vec::with_capacity(attempts);
+    let mut episode = 0;
+    while rows.len() < attempts {
+        let s = episode_seed(seed, episode);
+        let mut policy = make_policy(s);
+        let mut obs = env.reset_episode(episode, s);
+        while rows.len() < attempts {
+            let step = env.step(policy.act(obs)?)?;
+            rows.push(step.record);
+            progress();
+            obs = step.obs;
+            if step.done {
+                break;
+            }
+        }
+        episode += 1;
+    }
+    Ok(rows)
+}
+
 enum Command {
     Reset(u64),
     Step([f32; 2]),
