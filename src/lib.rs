@@ -5,10 +5,12 @@
 //! `env`) -> attempt records (`dataset`) -> analysis and novelty detection.
 
 pub mod agents;
+pub mod analysis;
 pub mod dataset;
 pub mod env;
 pub mod error;
 pub mod fsutil;
+pub mod novelty;
 pub mod objects;
 pub mod scene;
 pub mod sim;

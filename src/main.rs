@@ -18,7 +18,21 @@ enum Command {
     Run(cli::sim::RunArgs),
     /// List the objects a scene can use.
     Objects(cli::sim::ObjectsArgs),
-    /// Benchmarks (not tests): `bench sim`.
+    /// Train a policy for a scene preset (TD3 or DDPG).
+    Train(cli::learn::TrainArgs),
+    /// Let a trained policy play with objects and write the logs as a dataset.
+    Eval(cli::learn::EvalArgs),
+    /// How a trained policy does on one object.
+    PolicyCheck(cli::learn::PolicyCheckArgs),
+    /// Import original VoxSim CSV files into a dataset.
+    ImportVoxsim(cli::novelty::ImportVoxsimArgs),
+    /// Export a dataset in the original VoxSim layout.
+    ExportVoxsim(cli::novelty::ExportVoxsimArgs),
+    /// Pairwise canonical correlations between the objects of a dataset.
+    Cca(cli::novelty::CcaArgs),
+    /// Train the classifier and judge every object: one experiment, or `--suite paper`.
+    Novelty(cli::novelty::NoveltyArgs),
+    /// Benchmarks (not tests): `bench sim`, `bench cnn`, `bench td3`.
     #[command(subcommand)]
     Bench(Bench),
 }
@@ -27,14 +41,33 @@ enum Command {
 enum Bench {
     /// Attempts per second, headless, on one thread and on all.
     Sim(cli::sim::BenchSimArgs),
+    /// Seconds to train one experiment-A classifier, on one thread and on all.
+    Cnn(cli::novelty::BenchCnnArgs),
+    /// TD3 gradient updates per second and a 2000-step training's wall time.
+    Td3(cli::td3::BenchTd3Args),
 }
 
 fn main() -> std::process::ExitCode {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // SAFETY: first statement of main, before any thread exists, so no concurrent
+        // reader of the environment. candle's element-wise barrier pool reads this once;
+        // one thread avoids its spin-waiting (see .cargo/config.toml).
+        unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(a) => cli::sim::run(a),
         Command::Objects(a) => cli::sim::objects(a),
+        Command::Train(a) => cli::learn::train(a),
+        Command::Eval(a) => cli::learn::eval(a),
+        Command::PolicyCheck(a) => cli::learn::policy_check(a),
+        Command::ImportVoxsim(a) => cli::novelty::run_import_voxsim(&a),
+        Command::ExportVoxsim(a) => cli::novelty::run_export_voxsim(&a),
+        Command::Cca(a) => cli::novelty::run_cca(&a),
+        Command::Novelty(a) => cli::novelty::run_novelty(&a),
+        Command::Bench(Bench::Cnn(a)) => cli::novelty::run_bench_cnn(&a),
         Command::Bench(Bench::Sim(a)) => cli::sim::bench_sim(a),
+        Command::Bench(Bench::Td3(a)) => cli::td3::run_bench_td3(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -92,6 +92,10 @@ pub struct ObjectDef {
     pub embodiment: Embodiment,
     pub shape: Shape,
     pub material: Material,
+    /// The class the object belongs to when judging novelty (a small cube is a cube);
+    /// default: a class of its own.
+    #[serde(default)]
+    pub kind: Option<String>,
     /// Display colour (linear RGB, 0..1), for the window and recordings.
     #[serde(default = "default_colour")]
     pub colour: [f32; 3],

@@ -152,16 +152,27 @@ pub enum CogAt {
     Settled,
 }
 
-/// An agent preset (used by training): free-form numeric settings by name.
+/// An agent preset: how `stackplay train --preset NAME` trains and how the policy then acts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct AgentPreset {
     /// What the preset is meant to produce.
     #[serde(default)]
     pub description: String,
-    /// Settings, e.g. `steps`, `noise`, `checkpoint_fraction`.
+    /// The object trained on; default: the destination's own kind.
     #[serde(default)]
-    pub settings: BTreeMap<String, f64>,
+    pub theme: Option<String>,
+    /// Training timesteps (attempts); default 2000.
+    #[serde(default = "d_preset_steps")]
+    pub steps: u64,
+    /// Gaussian noise (action units) added to every action the trained policy takes, a
+    /// hand tremor that makes a policy imprecise; default 0.
+    #[serde(default)]
+    pub tremor: f32,
+}
+
+fn d_preset_steps() -> u64 {
+    2000
 }
 
 /// The scene file as written.
@@ -233,7 +244,11 @@ impl Scene {
         let base = path.parent().unwrap_or(Path::new("."));
         let objects = ObjectLibrary::load_dir(&base.join(&file.objects_dir))?;
         let destination = objects.get(&file.destination)?.clone();
-        for theme in &file.themes {
+        for theme in file
+            .themes
+            .iter()
+            .chain(file.presets.values().filter_map(|p| p.theme.as_ref()))
+        {
             objects.get(theme)?;
         }
         Ok(Self {
@@ -242,6 +257,18 @@ impl Scene {
             objects,
             destination,
             hash: fnv1a_hex(&bytes),
+        })
+    }
+
+    /// The preset called `name`, or an error listing the scene's presets.
+    pub fn preset(&self, name: &str) -> Result<&AgentPreset, ConfigError> {
+        self.file.presets.get(name).ok_or_else(|| {
+            let known: Vec<&str> = self.file.presets.keys().map(String::as_str).collect();
+            ConfigError::invalid(
+                &self.path,
+                "presets",
+                format!("no preset `{name}` (presets: {})", known.join(", ")),
+            )
         })
     }
 
@@ -325,6 +352,22 @@ impl SceneFile {
             ("settle.ground_s", s.ground_s),
         ] {
             check_positive(path, field, v)?;
+        }
+        for (name, p) in &self.presets {
+            if !(p.tremor.is_finite() && p.tremor >= 0.0) {
+                return Err(ConfigError::invalid(
+                    path,
+                    &format!("presets.{name}.tremor"),
+                    "must be a finite number >= 0",
+                ));
+            }
+            if p.steps == 0 {
+                return Err(ConfigError::invalid(
+                    path,
+                    &format!("presets.{name}.steps"),
+                    "must be at least 1",
+                ));
+            }
         }
         if self.themes.is_empty() {
             return Err(ConfigError::invalid(

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
-use stackplay::dataset::record::records_to_csv;
+use stackplay::dataset::io::records_to_csv;
 use stackplay::env::run_episodes;
 use stackplay::scene::Scene;
 
@@ -27,7 +27,7 @@ fn run_bytes(scene: &Scene, name: &str, threads: usize, seed: u64) -> Vec<u8> {
             )
         })
         .expect("run");
-    records_to_csv(&rows).expect("csv")
+    records_to_csv(&rows, true).into_bytes()
 }
 
 #[test]

@@ -1,6 +1,9 @@
 //! Command handlers of the binary: parse, call the library, print. No experiment logic here.
 
+pub mod learn;
+pub mod novelty;
 pub mod sim;
+pub mod td3;
 
 use std::path::{Path, PathBuf};
 

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
-use stackplay::dataset::record::records_to_csv;
+use stackplay::dataset::io::records_to_csv;
 use stackplay::env::{StackEnv, run_episodes};
 use stackplay::scene::Scene;
 use stackplay::sim::summary::RunSummary;
@@ -92,7 +92,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     if let Some(out) = &args.out {
-        let bytes = records_to_csv(&records)?;
+        let bytes = records_to_csv(&records, true).into_bytes();
         stackplay::fsutil::write_file_atomic(out, &bytes)
             .with_context(|| format!("cannot write {}", out.display()))?;
     }

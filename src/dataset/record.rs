@@ -121,23 +121,6 @@ pub fn format_number(v: f64) -> String {
     }
 }
 
-/// Records as CSV text with a header row of `COLUMN_NAMES`, numbers in Rust's shortest
-/// round-trip form (so the same records always give the same bytes).
-pub fn records_to_csv(records: &[EpisodeRecord]) -> Result<Vec<u8>, csv::Error> {
-    let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record(COLUMN_NAMES)?;
-    for r in records {
-        w.write_record(r.to_row().iter().enumerate().map(|(i, v)| {
-            if i < 3 {
-                format!("{}", *v as u64)
-            } else {
-                format_number(*v)
-            }
-        }))?;
-    }
-    w.into_inner().map_err(|e| csv::Error::from(e.into_error()))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

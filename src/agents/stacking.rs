@@ -1,0 +1,318 @@
+//! The stacking world as a learning environment: actions normalised to [-1, 1], observations
+//! and rewards scaled to about unit range, the 10-attempt limit a truncation.
+
+use crate::agents::environment::{Environment, Transition, check_action};
+use crate::agents::error::AgentError;
+use crate::env::{EnvError, Policy, StackEnv};
+use crate::objects::ObjectDef;
+use crate::scene::Scene;
+use crate::sim::Outcome;
+
+/// Rewards reach the networks multiplied by this (1000 for a first-attempt stack becomes 10).
+pub const REWARD_SCALE: f32 = 0.01;
+
+/// Destination widths that the observation's centre of gravity is divided by (the action
+/// space reaches 5 widths either side of the centre).
+const COG_SCALE: f32 = 5.0;
+
+/// Maps a normalised action (components in [-1, 1]) to the world's [0, n]^2.
+pub fn to_world_action(a: &[f32], n: f32) -> [f32; 2] {
+    let map = |v: f32| ((v.clamp(-1.0, 1.0) + 1.0) * 0.5 * n).clamp(0.0, n);
+    [map(a[0]), map(a[1])]
+}
+
+/// Scales a world observation [height 1|2, cog x, cog z] to about unit range.
+pub fn scale_obs(obs: [f32; 3]) -> Vec<f32> {
+    vec![2.0 * (obs[0] - 1.5), obs[1] / COG_SCALE, obs[2] / COG_SCALE]
+}
+
+/// A `StackEnv` behind the learning contract.
+pub struct StackTask {
+    env: StackEnv,
+    n: f32,
+}
+
+impl StackTask {
+    /// Stacking `theme` in `scene`.
+    pub fn new(scene: &Scene, theme: &ObjectDef) -> Self {
+        let env = StackEnv::new(scene, theme);
+        let n = env.action_bound();
+        Self { env, n }
+    }
+}
+
+impl Environment for StackTask {
+    fn obs_dim(&self) -> usize {
+        3
+    }
+
+    fn act_dim(&self) -> usize {
+        2
+    }
+
+    fn reset(&mut self, seed: u64) -> Vec<f32> {
+        scale_obs(self.env.reset(seed))
+    }
+
+    fn step(&mut self, action: &[f32]) -> Result<Transition, AgentError> {
+        check_action(action, 2)?;
+        let step = self
+            .env
+            .step(to_world_action(action, self.n))
+            .map_err(|e| AgentError::Env(Box::new(e)))?;
+        let stacked = step.outcome == Outcome::Stacked;
+        Ok(Transition {
+            obs: scale_obs(step.obs),
+            reward: step.reward * REWARD_SCALE,
+            terminated: stacked,
+            truncated: step.done && !stacked,
+        })
+    }
+}
+
+/// A learned policy acting in world units, optionally with a seeded hand tremor of `noise`
+/// action units (the `imprecise` preset), for evaluation runs and checks.
+pub struct LearnedPolicy<'a> {
+    policy: &'a crate::agents::policy::LoadedPolicy,
+    n: f32,
+    tremor: Option<(rand_distr::Normal<f32>, rand_chacha::ChaCha8Rng)>,
+}
+
+impl<'a> LearnedPolicy<'a> {
+    /// Acts greedily with `policy` in [0, n]^2, plus Gaussian noise of `noise` units when > 0.
+    pub fn new(
+        policy: &'a crate::agents::policy::LoadedPolicy,
+        n: f32,
+        noise: f32,
+        seed: u64,
+    ) -> Self {
+        use rand::SeedableRng;
+        let tremor = rand_distr::Normal::new(0.0, noise)
+            .ok()
+            .filter(|_| noise > 0.0)
+            .map(|d| {
+                (
+                    d,
+                    rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7E3B_1E55),
+                )
+            });
+        Self { policy, n, tremor }
+    }
+}
+
+impl Policy for LearnedPolicy<'_> {
+    fn act(&mut self, obs: [f32; 3]) -> Result<[f32; 2], EnvError> {
+        use rand_distr::Distribution;
+        let a = self
+            .policy
+            .act(&scale_obs(obs))
+            .map_err(|e| EnvError::Policy(Box::new(e)))?;
+        let a = to_world_action(&a, self.n);
+        Ok(match &mut self.tremor {
+            Some((d, rng)) => a.map(|v| (v + d.sample(rng)).clamp(0.0, self.n)),
+            None => a,
+        })
+    }
+}
+
+/// Errors of training and evaluating policies on the stacking world.
+#[derive(Debug, thiserror::Error)]
+pub enum StackingError {
+    #[error(transparent)]
+    Config(#[from] crate::error::ConfigError),
+    #[error(transparent)]
+    Agent(#[from] AgentError),
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    #[error("{}: the policy was trained on scene `{trained}`, not on this one (`{given}`); pass --scene {trained}", path.display())]
+    OtherScene {
+        path: std::path::PathBuf,
+        trained: String,
+        given: String,
+    },
+}
+
+/// What a training run needs from a scene preset, resolved.
+#[derive(Debug, Clone)]
+pub struct TrainPlan {
+    /// Preset name.
+    pub preset: String,
+    /// The object trained on.
+    pub theme: ObjectDef,
+    /// Timesteps to train.
+    pub steps: u64,
+    /// Hand tremor (action units) the policy acts with afterwards.
+    pub tremor: f32,
+    /// Every hyperparameter.
+    pub config: crate::agents::td3::Td3Config,
+}
+
+impl TrainPlan {
+    /// The plan for preset `name` of `scene` with `algorithm`; `steps` overrides the preset's.
+    pub fn new(
+        scene: &Scene,
+        name: &str,
+        algorithm: crate::agents::td3::Algorithm,
+        steps: Option<u64>,
+    ) -> Result<Self, StackingError> {
+        let p = scene.preset(name)?;
+        let theme = match &p.theme {
+            Some(t) => scene.theme(t)?.clone(),
+            None => scene.destination.clone(),
+        };
+        let config = match algorithm {
+            crate::agents::td3::Algorithm::Td3 => crate::agents::td3::Td3Config::td3(),
+            crate::agents::td3::Algorithm::Ddpg => crate::agents::td3::Td3Config::ddpg(),
+        };
+        Ok(Self {
+            preset: name.to_owned(),
+            theme,
+            steps: steps.unwrap_or(p.steps),
+            tremor: p.tremor,
+            config,
+        })
+    }
+
+    /// Provenance written into `policy.json`.
+    pub fn info(&self, scene: &Scene) -> crate::agents::policy::PolicyInfo {
+        let mut extra = std::collections::BTreeMap::new();
+        extra.insert(
+            "theme".to_owned(),
+            serde_json::Value::from(self.theme.pred.clone()),
+        );
+        extra.insert(
+            "tremor".to_owned(),
+            serde_json::Value::from(f64::from(self.tremor)),
+        );
+        extra.insert(
+            "scene_name".to_owned(),
+            serde_json::Value::from(scene.file.name.clone()),
+        );
+        crate::agents::policy::PolicyInfo {
+            scene_file: Some(scene.path.display().to_string()),
+            scene_hash: Some(scene.hash.clone()),
+            preset: Some(self.preset.clone()),
+            extra,
+        }
+    }
+}
+
+/// A trained policy loaded for a scene, with the tremor its preset asks for.
+pub struct ScenePolicy {
+    pub policy: crate::agents::policy::LoadedPolicy,
+    pub tremor: f32,
+    pub n: f32,
+}
+
+impl ScenePolicy {
+    /// Loads the policy in `dir` for `scene`: refuses other sizes, corrupt weights, or a
+    /// policy trained on a scene with another action space.
+    pub fn load(dir: &std::path::Path, scene: &Scene) -> Result<Self, StackingError> {
+        let policy = crate::agents::policy::load_policy(dir, 3, 2)?;
+        let info = &policy.meta.info;
+        let trained_name = info
+            .extra
+            .get("scene_name")
+            .and_then(|v| v.as_str())
+            .unwrap_or_default();
+        let tremor = info
+            .extra
+            .get("tremor")
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or(0.0) as f32;
+        // A policy learns where the optimum is: another action space is another task.
+        if !trained_name.is_empty() && trained_name != scene.file.name {
+            let trained = info
+                .scene_file
+                .clone()
+                .unwrap_or_else(|| trained_name.to_owned());
+            return Err(StackingError::OtherScene {
+                path: dir.to_path_buf(),
+                trained,
+                given: scene.path.display().to_string(),
+            });
+        }
+        Ok(Self {
+            policy,
+            tremor,
+            n: scene.file.action.n,
+        })
+    }
+
+    /// The policy acting in the world, its tremor seeded by `seed`.
+    pub fn actor(&self, seed: u64) -> LearnedPolicy<'_> {
+        LearnedPolicy::new(&self.policy, self.n, self.tremor, seed)
+    }
+}
+
+/// How a policy does on one object: the figures `stackplay policy-check --json` prints.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PolicyCheck {
+    /// Mean over attempts and both axes of |action - optimum|, action units.
+    pub mean_abs_action_error: f64,
+    pub stacked_fraction: f64,
+    pub first_attempt_fraction: f64,
+    pub mean_episode_reward: f64,
+    /// Mean action (x, z).
+    pub mean_action: [f64; 2],
+    pub episodes: usize,
+    pub attempts: usize,
+}
+
+/// Figures of a policy from the records of its episodes, against the scene's optimum.
+pub fn check_records(
+    scene: &Scene,
+    object: &str,
+    records: &[crate::dataset::record::EpisodeRecord],
+) -> PolicyCheck {
+    let s = crate::sim::summary::RunSummary::of(object, records);
+    let m = scene.file.action.optimum();
+    let k = records.len().max(1) as f64;
+    let err: f64 = records
+        .iter()
+        .map(|r| {
+            0.5 * ((r.action[0] - f64::from(m[0])).abs() + (r.action[1] - f64::from(m[1])).abs())
+        })
+        .sum();
+    let mean = |i: usize| records.iter().map(|r| r.action[i]).sum::<f64>() / k;
+    PolicyCheck {
+        mean_abs_action_error: err / k,
+        stacked_fraction: s.stacked_fraction,
+        first_attempt_fraction: s.first_attempt_fraction,
+        mean_episode_reward: s.mean_episode_reward,
+        mean_action: [mean(0), mean(1)],
+        episodes: s.episodes,
+        attempts: s.attempts,
+    }
+}
+
+/// Lets `policy` try each of `objects` for `attempts` timesteps, one object per thread,
+/// and returns each object's records, in the order given.
+pub fn evaluate_objects(
+    scene: &Scene,
+    policy: &ScenePolicy,
+    objects: &[ObjectDef],
+    attempts: usize,
+    seed: u64,
+    progress: impl Fn() + Sync,
+) -> Result<Vec<Vec<crate::dataset::record::EpisodeRecord>>, StackingError> {
+    use rayon::prelude::*;
+    let runs: Result<Vec<_>, EnvError> = objects
+        .par_iter()
+        .map(|o| crate::env::run_attempts(scene, o, attempts, seed, |s| policy.actor(s), &progress))
+        .collect();
+    Ok(runs?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normalised_actions_span_the_world_range() {
+        assert_eq!(to_world_action(&[-1.0, 1.0], 1000.0), [0.0, 1000.0]);
+        assert_eq!(to_world_action(&[0.0, 0.5], 1000.0), [500.0, 750.0]);
+        assert_eq!(to_world_action(&[-3.0, 2.0], 1000.0), [0.0, 1000.0]);
+        assert_eq!(scale_obs([2.0, 0.5, -5.0]), vec![1.0, 0.1, -1.0]);
+    }
+}

@@ -1,0 +1,4 @@
+//! Statistics and canonical correlation analysis of object logs.
+
+pub mod cca;
+pub mod stats;

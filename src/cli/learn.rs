@@ -1,0 +1,267 @@
+//! `train`, `eval` and `policy-check`: learned policies on the stacking world.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use stackplay::agents::stacking::{
+    ScenePolicy, StackTask, TrainPlan, check_records, evaluate_objects,
+};
+use stackplay::agents::td3::{Algorithm, Trainer};
+use stackplay::agents::{Environment, load_trainer, save_trainer};
+use stackplay::env::run_episodes;
+use stackplay::scene::Scene;
+
+use super::{progress, scene_path};
+
+/// The learning algorithm.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum AlgoArg {
+    /// Twin critics, delayed actor, target smoothing (the paper's text).
+    Td3,
+    /// One critic, no delay, no smoothing (what the reference implementation ran).
+    Ddpg,
+}
+
+/// Arguments of `stackplay train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// A preset of the scene (`accurate`, `imprecise` in paper.ron; `perturbed` in perturbed.ron).
+    #[arg(long)]
+    preset: String,
+    #[arg(long, value_enum, default_value = "td3")]
+    algo: AlgoArg,
+    /// Training timesteps [default: the preset's, 2000].
+    #[arg(long)]
+    steps: Option<u64>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The policy directory to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the run saved in --out (after Ctrl-C) up to --steps.
+    #[arg(long)]
+    resume: bool,
+    /// Print policy.json's summary as JSON.
+    #[arg(long)]
+    json: bool,
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Trains a policy for a scene preset, saving it (and a checkpoint on Ctrl-C).
+pub fn train(args: TrainArgs) -> Result<()> {
+    let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
+    let algorithm = match args.algo {
+        AlgoArg::Td3 => Algorithm::Td3,
+        AlgoArg::Ddpg => Algorithm::Ddpg,
+    };
+    let plan = TrainPlan::new(&scene, &args.preset, algorithm, args.steps)?;
+    let mut env = StackTask::new(&scene, &plan.theme);
+    let mut trainer = if args.resume {
+        load_trainer(&args.out, env.obs_dim(), env.act_dim())
+            .with_context(|| format!("cannot resume from {}", args.out.display()))?
+    } else {
+        Trainer::new(env.obs_dim(), env.act_dim(), &plan.config, args.seed)?
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
+            .context("cannot catch Ctrl-C")?;
+    }
+    let bar = progress(
+        plan.steps,
+        args.quiet || args.json,
+        &format!("train {}", plan.preset),
+    );
+    bar.set_position(trainer.steps_done());
+    while trainer.steps_done() < plan.steps {
+        if stop.load(Ordering::SeqCst) {
+            bar.abandon();
+            save_trainer(&args.out, &trainer, &plan.info(&scene), true)?;
+            eprintln!(
+                "interrupted at step {}: checkpoint saved to {}; continue with --resume",
+                trainer.steps_done(),
+                args.out.display()
+            );
+            return Ok(());
+        }
+        let info = trainer.step(&mut env)?;
+        bar.set_position(info.step);
+        if info.step % 50 == 0 {
+            bar.set_message(format!(
+                "mean reward {:.1}",
+                info.running_mean_reward / stackplay::agents::stacking::REWARD_SCALE
+            ));
+        }
+    }
+    bar.finish_and_clear();
+    let meta = save_trainer(&args.out, &trainer, &plan.info(&scene), false)?;
+    let last: Vec<f32> = meta
+        .curve
+        .episode_rewards
+        .iter()
+        .rev()
+        .take(20)
+        .copied()
+        .collect();
+    let mean_last = last.iter().sum::<f32>()
+        / last.len().max(1) as f32
+        / stackplay::agents::stacking::REWARD_SCALE;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "policy": args.out, "preset": plan.preset, "algorithm": meta.algorithm, "steps": meta.steps,
+                "episodes": meta.curve.episode_rewards.len(), "mean_reward_last_20_episodes": mean_last,
+                "seed": meta.seed,
+            })
+        );
+    } else {
+        println!(
+            "trained `{}` ({:?}, {} steps, {} episodes, seed {}): mean episode reward of the last 20 episodes {:.1}; saved to {}",
+            plan.preset,
+            meta.algorithm,
+            meta.steps,
+            meta.curve.episode_rewards.len(),
+            meta.seed,
+            mean_last,
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Arguments of `stackplay policy-check`.
+#[derive(Debug, Args)]
+pub struct PolicyCheckArgs {
+    /// The policy directory.
+    #[arg(long)]
+    policy: PathBuf,
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    #[arg(long)]
+    object: String,
+    #[arg(long, default_value_t = 100)]
+    episodes: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs the trained policy (with its preset's tremor, no exploration) and prints how it does.
+pub fn policy_check(args: PolicyCheckArgs) -> Result<()> {
+    let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
+    let theme = scene.theme(&args.object)?.clone();
+    let policy = ScenePolicy::load(&args.policy, &scene)?;
+    let records = run_episodes(
+        &scene,
+        &theme,
+        args.episodes,
+        args.seed,
+        |s| policy.actor(s),
+        || {},
+    )?;
+    let check = check_records(&scene, &theme.pred, &records);
+    if args.json {
+        println!("{}", serde_json::to_string(&check)?);
+    } else {
+        println!(
+            "{} on {}: mean |action - optimum| {:.1} units, mean action ({:.1}, {:.1}), stacked {:.1}% (first attempt {:.1}%), mean episode reward {:.1}",
+            args.policy.display(),
+            theme.pred,
+            check.mean_abs_action_error,
+            check.mean_action[0],
+            check.mean_action[1],
+            100.0 * check.stacked_fraction,
+            100.0 * check.first_attempt_fraction,
+            check.mean_episode_reward
+        );
+    }
+    Ok(())
+}
+
+/// Arguments of `stackplay eval`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The policy directory.
+    #[arg(long)]
+    policy: PathBuf,
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Objects to try, comma-separated [default: the scene's themes].
+    #[arg(long, value_delimiter = ',')]
+    objects: Vec<String>,
+    /// Timesteps (attempts) per object.
+    #[arg(long, default_value_t = 1000)]
+    steps: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The dataset directory to write.
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Lets the policy play with each object and writes the logs as a dataset.
+pub fn eval(args: EvalArgs) -> Result<()> {
+    let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
+    let names = if args.objects.is_empty() {
+        scene.file.themes.clone()
+    } else {
+        args.objects.clone()
+    };
+    let objects = names
+        .iter()
+        .map(|n| scene.theme(n).cloned())
+        .collect::<Result<Vec<_>, _>>()?;
+    if args.steps == 0 {
+        bail!("--steps must be at least 1");
+    }
+    let policy = ScenePolicy::load(&args.policy, &scene)?;
+    let bar = progress((args.steps * objects.len()) as u64, args.quiet, "eval");
+    let runs = evaluate_objects(&scene, &policy, &objects, args.steps, args.seed, || {
+        bar.inc(1)
+    })?;
+    bar.finish_and_clear();
+    let provenance = stackplay::dataset::Provenance {
+        source: "stackplay eval".to_owned(),
+        scene: Some(scene.path.display().to_string()),
+        policy: Some(args.policy.display().to_string()),
+        seed: Some(args.seed),
+        ..Default::default()
+    };
+    let parts: Vec<_> = objects
+        .iter()
+        .zip(runs)
+        .map(|(o, rows)| stackplay::dataset::DatasetObject {
+            kind: o.kind.clone(),
+            ..stackplay::dataset::DatasetObject::new(o.pred.clone(), o.type_id, rows)
+        })
+        .collect();
+    let ds = stackplay::dataset::Dataset::create(&args.out, provenance, parts)?;
+    for o in &ds.objects {
+        let s = stackplay::sim::summary::RunSummary::of(&o.name, &o.records);
+        if !args.quiet {
+            println!(
+                "{:<12} {} attempts, {} episodes, stacked {:.1}%",
+                o.name,
+                s.attempts,
+                s.episodes,
+                100.0 * s.stacked_fraction
+            );
+        }
+    }
+    println!("dataset written to {}", args.out.display());
+    Ok(())
+}

@@ -1,0 +1,445 @@
+//! `import-voxsim`, `export-voxsim`, `cca`, `novelty` and `bench cnn`.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use stackplay::analysis::cca::{CcaTable, cca_table};
+use stackplay::dataset::Dataset;
+use stackplay::dataset::voxsim::{export_voxsim, import_voxsim_to};
+use stackplay::novelty::bench::{BenchReport, bench_classifier};
+use stackplay::novelty::encode::FeatureSet;
+use stackplay::novelty::experiment::{
+    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, ExperimentSpec, PAPER_SUITE, Protocol,
+    paper_suite, run_experiment, write_outputs,
+};
+
+/// `import-voxsim <dir> --prefix P --out <dataset>`: read original VoxSim CSVs into a dataset.
+#[derive(Debug, Clone, Args)]
+pub struct ImportVoxsimArgs {
+    /// Directory holding `<prefix>-2cubes.csv`, `<prefix>-cube_sphere.csv`, ...
+    pub dir: PathBuf,
+    /// File name prefix, e.g. 122521.
+    #[arg(long)]
+    pub prefix: String,
+    /// Dataset directory to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Imports VoxSim files and prints what was written.
+pub fn run_import_voxsim(args: &ImportVoxsimArgs) -> Result<()> {
+    let ds = import_voxsim_to(&args.dir, &args.prefix, &args.out)?;
+    println!("wrote dataset {}", args.out.display());
+    for o in &ds.objects {
+        println!(
+            "  {:<12} type {}  {:>5} rows  {:>4} episodes",
+            o.name,
+            o.type_id,
+            o.records.len(),
+            o.episode_count()
+        );
+    }
+    Ok(())
+}
+
+/// `export-voxsim --dataset <dir> --prefix P --out <dir>`: write the original layout back.
+#[derive(Debug, Clone, Args)]
+pub struct ExportVoxsimArgs {
+    /// Dataset directory to read.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// File name prefix of the written files.
+    #[arg(long)]
+    pub prefix: String,
+    /// Directory to write `<prefix>-*.csv` into.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Exports a dataset in the VoxSim layout.
+pub fn run_export_voxsim(args: &ExportVoxsimArgs) -> Result<()> {
+    let ds = Dataset::load(&args.dataset)?;
+    for p in export_voxsim(&ds, &args.prefix, &args.out)? {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// `cca --dataset <dir> [--rows 1000] [--components 1|2] [--json]`.
+#[derive(Debug, Clone, Args)]
+pub struct CcaArgs {
+    /// Dataset directory.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Padded rows per object (the first ones).
+    #[arg(long, default_value_t = 1000)]
+    pub rows: usize,
+    /// 1: first canonical correlation; 2: also the second.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub components: u8,
+    /// Print JSON `{"objects", "first", "second"}`.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn format_matrix(out: &mut String, title: &str, names: &[String], m: &[Vec<f64>]) {
+    let w = names.iter().map(String::len).max().unwrap_or(5).max(6);
+    let _ = writeln!(out, "{title}");
+    let _ = write!(out, "{:w$}", "");
+    for n in names {
+        let _ = write!(out, " {n:>w$}");
+    }
+    out.push('\n');
+    for (n, row) in names.iter().zip(m) {
+        let _ = write!(out, "{n:w$}");
+        for v in row {
+            let _ = write!(out, " {v:>w$.3}");
+        }
+        out.push('\n');
+    }
+}
+
+/// Human-readable CCA table(s).
+pub fn format_cca(t: &CcaTable) -> String {
+    let mut s = String::new();
+    format_matrix(&mut s, "first canonical correlation", &t.objects, &t.first);
+    if let Some(second) = &t.second {
+        s.push('\n');
+        format_matrix(&mut s, "second canonical correlation", &t.objects, second);
+    }
+    s
+}
+
+/// Prints the pairwise CCA table.
+pub fn run_cca(args: &CcaArgs) -> Result<()> {
+    let ds = Dataset::load(&args.dataset)?;
+    let t = cca_table(&ds, args.rows, usize::from(args.components))?;
+    if args.json {
+        println!("{}", serde_json::to_string(&t)?);
+    } else {
+        print!("{}", format_cca(&t));
+    }
+    Ok(())
+}
+
+/// Named experiment suites.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Suite {
+    /// Experiments A-H of the paper.
+    Paper,
+}
+
+/// `novelty --dataset <dir> --known a,b ...` or `novelty --dataset <dir> --suite paper`.
+#[derive(Debug, Clone, Args)]
+pub struct NoveltyArgs {
+    /// Dataset directory.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Known classes (object names), comma-separated.
+    #[arg(long, value_delimiter = ',', required_unless_present = "suite")]
+    pub known: Vec<String>,
+    /// Run a named suite instead of one experiment.
+    #[arg(long, value_enum, conflicts_with = "known")]
+    pub suite: Option<Suite>,
+    /// Features: all (19) or no-voxml (16).
+    #[arg(long, default_value = "all")]
+    pub features: FeatureSet,
+    /// Repetitions.
+    #[arg(long, default_value_t = 10)]
+    pub reps: usize,
+    /// Threshold T on the dissimilarity (default 25, the paper's).
+    #[arg(long)]
+    pub threshold: Option<f64>,
+    /// reference (the notebooks) or paper (the paper's text).
+    #[arg(long, default_value = "reference")]
+    pub protocol: Protocol,
+    /// Candidate batches: all episodes, or held-out (episodes unused in training).
+    #[arg(long, default_value = "all")]
+    pub batch: BatchPolicy,
+    /// Seed of the repetitions.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Training epochs.
+    #[arg(long, default_value_t = 500)]
+    pub epochs: usize,
+    /// Threads (0 = all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Experiment name (single experiments).
+    #[arg(long, default_value = "experiment")]
+    pub name: String,
+    /// Objects averaged into the mean accuracy (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub scored: Vec<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Directory for embeddings CSVs and result JSON.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl NoveltyArgs {
+    /// The experiments these arguments describe.
+    pub fn specs(&self) -> Vec<ExperimentSpec> {
+        let mut base = ExperimentSpec::new(self.name.clone(), self.known.clone(), self.features);
+        base.reps = self.reps;
+        base.threshold = self.threshold.unwrap_or(DEFAULT_THRESHOLD);
+        base.protocol = self.protocol;
+        base.batch = self.batch;
+        base.seed = self.seed;
+        base.epochs = self.epochs;
+        base.threads = self.threads;
+        base.keep_embeddings = self.out.is_some();
+        base.scored = (!self.scored.is_empty()).then(|| self.scored.clone());
+        match self.suite {
+            Some(Suite::Paper) => paper_suite(&base),
+            None => vec![base],
+        }
+    }
+}
+
+fn fmt_opt(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_owned(), |x| format!("{x:.3}"))
+}
+
+fn fmt_d(v: f64) -> String {
+    // tiny negative values come from 1 - cos rounding; show them as 0
+    let v = if v < 0.0 && v > -1e-6 { 0.0 } else { v };
+    if v.is_nan() {
+        "undef".to_owned()
+    } else if v.is_infinite() {
+        "inf".to_owned()
+    } else {
+        format!("{v:.1}")
+    }
+}
+
+/// Human-readable report of one experiment.
+pub fn format_experiment(r: &ExperimentResult) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "experiment {}: known {} | features {} ({}) | {} reps | T = {} | protocol {:?} | batch {:?} | seed {}",
+        r.name,
+        r.known.join(", "),
+        r.features.name(),
+        r.features.len(),
+        r.reps,
+        r.threshold,
+        r.protocol,
+        r.batch,
+        r.seed
+    );
+    let w = r
+        .candidates
+        .iter()
+        .map(|c| c.object.len())
+        .max()
+        .unwrap_or(6)
+        .max(6);
+    let _ = writeln!(
+        s,
+        "  {:w$}  truth  accuracy  95% CI          verdicts    D per repetition",
+        "object"
+    );
+    for c in &r.candidates {
+        let verdicts: String = c
+            .verdicts
+            .iter()
+            .map(|&v| if v { 'N' } else { '.' })
+            .collect();
+        let ds: Vec<String> = c.dissimilarity.iter().map(|&d| fmt_d(d)).collect();
+        let _ = writeln!(
+            s,
+            "  {:w$}  {:<5}  {:>8.2}  [{:.2}, {:.2}]    {:<10}  {}",
+            c.object,
+            match c.truth {
+                stackplay::novelty::experiment::Truth::Novel => "novel",
+                stackplay::novelty::experiment::Truth::Known => "known",
+            },
+            c.accuracy,
+            c.ci95[0],
+            c.ci95[1],
+            verdicts,
+            ds.join(" ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  mean accuracy over {}: {:.3}   (verdicts: N = novel, . = known)",
+        r.scored.join(", "),
+        r.mean_accuracy
+    );
+    let _ = writeln!(
+        s,
+        "  dev-test accuracy {:.3}; confusion summed over reps (rows true, columns predicted: {}):",
+        r.dev_accuracy,
+        r.confusion.classes.join(", ")
+    );
+    for (name, row) in r.confusion.classes.iter().zip(&r.confusion.counts) {
+        let cells: Vec<String> = row.iter().map(|v| format!("{v:>5}")).collect();
+        let _ = writeln!(s, "    {name:w$} {}", cells.join(""));
+    }
+    let _ = writeln!(s, "  OOD scores (standardized inputs), mean over reps:");
+    let _ = writeln!(s, "    positives: {}", r.ood_positives);
+    let _ = writeln!(s, "    negatives: {}", r.ood_negatives);
+    for (name, o) in &r.ood {
+        let _ = writeln!(
+            s,
+            "    {name:<12} AUROC {:>6}  FPR@95%TPR {:>6}",
+            fmt_opt(o.auroc),
+            fmt_opt(o.fpr95)
+        );
+    }
+    s
+}
+
+/// The suite's summary table (one row per experiment, one column per scored object).
+pub fn format_suite(results: &[ExperimentResult]) -> String {
+    let mut s = String::new();
+    let cols: Vec<String> = results
+        .first()
+        .map(|r| r.scored.clone())
+        .unwrap_or_default();
+    let _ = write!(s, "{:<4} {:<36} {:<9}", "exp", "known", "features");
+    for c in &cols {
+        let _ = write!(s, " {c:>10}");
+    }
+    let _ = writeln!(s, " {:>6} {:>9} {:>6}", "mean", "notebook", "dev");
+    for r in results {
+        let _ = write!(
+            s,
+            "{:<4} {:<36} {:<9}",
+            r.name,
+            r.known.join(", "),
+            r.features.name()
+        );
+        for c in &cols {
+            let acc = r
+                .candidates
+                .iter()
+                .find(|x| &x.object == c)
+                .map(|x| x.accuracy);
+            let _ = write!(s, " {:>10}", acc.map_or("-".into(), |a| format!("{a:.1}")));
+        }
+        let nb = PAPER_SUITE
+            .iter()
+            .find(|e| e.name == r.name)
+            .map(|e| e.notebook_mean);
+        let _ = writeln!(
+            s,
+            " {:>6.2} {:>9} {:>6.3}",
+            r.mean_accuracy,
+            nb.map_or("-".into(), |v| format!("{v:.2}")),
+            r.dev_accuracy
+        );
+    }
+    s
+}
+
+/// Runs one experiment or a suite and prints the report (table or JSON).
+pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
+    let ds = Dataset::load(&args.dataset)?;
+    let specs = args.specs();
+    let total: u64 = specs.iter().map(|s| (s.reps * s.epochs) as u64).sum();
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::new(total);
+        if let Ok(style) =
+            ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} epochs, eta {eta}")
+        {
+            b.set_style(style.progress_chars("=> "));
+        }
+        b
+    };
+    let mut results = Vec::with_capacity(specs.len());
+    for spec in &specs {
+        bar.set_message(format!("exp {}", spec.name));
+        let r = run_experiment(&ds, spec, &|_, _| bar.inc(1))
+            .with_context(|| format!("experiment {}", spec.name))?;
+        if let Some(dir) = &args.out {
+            write_outputs(&r, dir)?;
+        }
+        results.push(r);
+    }
+    bar.finish_and_clear();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&serde_json::json!({ "experiments": results }))?
+        );
+        return Ok(());
+    }
+    for r in &results {
+        println!("{}", format_experiment(r));
+    }
+    if results.len() > 1 {
+        print!("{}", format_suite(&results));
+    }
+    if let Some(dir) = &args.out {
+        println!("embeddings and results written to {}", dir.display());
+    }
+    Ok(())
+}
+
+/// `bench cnn [--dataset <dir>] [--json]`: median seconds to train experiment A's
+/// classifier (reference protocol, 500 epochs) on one thread and on all.
+#[derive(Debug, Clone, Args)]
+pub struct BenchCnnArgs {
+    /// Dataset (experiment A's known classes are taken from it); without it, synthetic
+    /// episodes of the same shape (2 x 90 episodes of 190 values).
+    #[arg(long)]
+    pub dataset: Option<PathBuf>,
+    /// Timed runs per thread setting.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Print JSON `{"median_s_1", "median_s_all"}`.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the classifier benchmark and prints the medians.
+pub fn run_bench_cnn(args: &BenchCnnArgs) -> Result<()> {
+    if args.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let ds = args.dataset.as_deref().map(Dataset::load).transpose()?;
+    let r: BenchReport = bench_classifier(ds.as_ref(), args.runs)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "train one classifier, experiment A, reference protocol, 500 epochs ({})",
+            r.data
+        );
+        println!(
+            "  1 thread : median {:.3} s  (runs {:?}, CPU/wall {})",
+            r.median_s_1,
+            r.runs_1
+                .iter()
+                .map(|v| format!("{v:.3}"))
+                .collect::<Vec<_>>(),
+            fmt_opt(r.cpu_per_wall_1)
+        );
+        println!(
+            "  {} threads: median {:.3} s  (runs {:?}, CPU/wall {})",
+            r.threads_all,
+            r.median_s_all,
+            r.runs_all
+                .iter()
+                .map(|v| format!("{v:.3}"))
+                .collect::<Vec<_>>(),
+            fmt_opt(r.cpu_per_wall_all)
+        );
+    }
+    Ok(())
+}

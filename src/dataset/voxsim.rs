@@ -1,0 +1,267 @@
+//! The original VoxSim CSV layout: 28 columns, no header, one file per theme object
+//! named `<prefix>-<suffix>.csv`; import into a [`Dataset`] and export back.
+//!
+//! The table [`VOXSIM_FILES`] is the one place in the program that names the five objects
+//! of the original study: it is a description of that file layout, not experiment logic.
+
+use std::path::{Path, PathBuf};
+
+use super::io::{parse_row, read_csv_rows, records_to_csv, validate_records};
+use super::{Dataset, DatasetError, DatasetObject, Provenance};
+use crate::fsutil::write_file_atomic;
+
+/// One file of the VoxSim layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VoxsimFile {
+    /// File name after `<prefix>-`, without `.csv`.
+    pub suffix: &'static str,
+    /// Theme type id of the rows kept from that file.
+    pub type_id: u32,
+    /// Object name in the imported dataset.
+    pub object: &'static str,
+    /// Class the object counts as for novelty truth (`None`: its own).
+    pub kind: Option<&'static str>,
+}
+
+/// The five files of a VoxSim evaluation, in the reference order.
+pub const VOXSIM_FILES: [VoxsimFile; 5] = [
+    VoxsimFile {
+        suffix: "2cubes",
+        type_id: 0,
+        object: "cube",
+        kind: None,
+    },
+    VoxsimFile {
+        suffix: "cube_sphere",
+        type_id: 1,
+        object: "sphere",
+        kind: None,
+    },
+    VoxsimFile {
+        suffix: "cube_cylinder",
+        type_id: 2,
+        object: "cylinder",
+        kind: None,
+    },
+    VoxsimFile {
+        suffix: "cube_capsule",
+        type_id: 3,
+        object: "capsule",
+        kind: None,
+    },
+    VoxsimFile {
+        suffix: "bigcube_smallcube",
+        type_id: 4,
+        object: "small_cube",
+        kind: Some("cube"),
+    },
+];
+
+/// Reads one header-less VoxSim file, keeping the rows whose theme type is `type_id`.
+/// Every row is checked (28 numeric columns); kept rows must form contiguous episodes.
+pub fn read_voxsim_file(
+    path: &Path,
+    type_id: u32,
+) -> Result<Vec<super::EpisodeRecord>, DatasetError> {
+    let (_, rows) = read_csv_rows(path, false)?;
+    let mut lines = Vec::new();
+    let mut records = Vec::new();
+    for (line, fields) in &rows {
+        let r = parse_row(path, *line, fields)?;
+        if r.theme_type == type_id {
+            records.push(r);
+            lines.push(*line);
+        }
+    }
+    let end_line = rows.last().map_or(1, |(l, _)| l + 1);
+    validate_records(path, &records, type_id, |i| {
+        lines.get(i).copied().unwrap_or(end_line)
+    })?;
+    Ok(records)
+}
+
+/// Path of the VoxSim file for `suffix` in `dir`.
+pub fn voxsim_path(dir: &Path, prefix: &str, suffix: &str) -> PathBuf {
+    dir.join(format!("{prefix}-{suffix}.csv"))
+}
+
+/// Imports the VoxSim files `<dir>/<prefix>-*.csv` that exist (at least one must).
+pub fn import_voxsim(dir: &Path, prefix: &str) -> Result<Dataset, DatasetError> {
+    let mut objects = Vec::new();
+    for f in &VOXSIM_FILES {
+        let path = voxsim_path(dir, prefix, f.suffix);
+        if !path.exists() {
+            continue;
+        }
+        let records = read_voxsim_file(&path, f.type_id)?;
+        objects.push(DatasetObject {
+            name: f.object.to_owned(),
+            type_id: f.type_id,
+            kind: f.kind.map(str::to_owned),
+            records,
+        });
+    }
+    if objects.is_empty() {
+        return Err(DatasetError::Io {
+            path: voxsim_path(dir, prefix, "*"),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no VoxSim files found"),
+        });
+    }
+    let provenance = Provenance {
+        source: "voxsim-import".into(),
+        notes: Some(format!("imported from {} prefix {prefix}", dir.display())),
+        ..Default::default()
+    };
+    Dataset::new(provenance, objects)
+}
+
+/// Imports and writes the dataset to `out` (nothing is written if any file is malformed).
+pub fn import_voxsim_to(dir: &Path, prefix: &str, out: &Path) -> Result<Dataset, DatasetError> {
+    let ds = import_voxsim(dir, prefix)?;
+    ds.write(out)?;
+    Ok(ds)
+}
+
+/// File name suffix for an object: the VoxSim one for its type id, else its name.
+pub fn suffix_for(object: &DatasetObject) -> String {
+    VOXSIM_FILES
+        .iter()
+        .find(|f| f.type_id == object.type_id)
+        .map_or_else(|| object.name.clone(), |f| f.suffix.to_owned())
+}
+
+/// Writes each object as `<out>/<prefix>-<suffix>.csv` in the original header-less layout
+/// (each file written atomically; all text is rendered before the first write).
+pub fn export_voxsim(ds: &Dataset, prefix: &str, out: &Path) -> Result<Vec<PathBuf>, DatasetError> {
+    let files: Vec<(PathBuf, String)> = ds
+        .objects
+        .iter()
+        .map(|o| {
+            (
+                voxsim_path(out, prefix, &super::io::sanitize(&suffix_for(o))),
+                records_to_csv(&o.records, false),
+            )
+        })
+        .collect();
+    for (i, (p, _)) in files.iter().enumerate() {
+        if files[..i].iter().any(|(q, _)| q == p) {
+            return Err(DatasetError::Invalid(format!(
+                "two objects would be exported to {}",
+                p.display()
+            )));
+        }
+    }
+    for (path, text) in &files {
+        write_file_atomic(path, text.as_bytes()).map_err(|source| DatasetError::Io {
+            path: path.clone(),
+            source,
+        })?;
+    }
+    Ok(files.into_iter().map(|(p, _)| p).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(ep: u32, theme: u32) -> String {
+        let mut v = vec![ep.to_string(), theme.to_string(), "0".into()];
+        v.extend((3..28).map(|i| format!("{}.5", i)));
+        v.join(",")
+    }
+
+    /// Writes a full five-file VoxSim directory where `bad` replaces one file's text.
+    fn fixture(tag: &str, bad: Option<(&str, String)>) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("stackplay-vox-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("mkdir");
+        for f in &VOXSIM_FILES {
+            let text = match &bad {
+                Some((suffix, t)) if *suffix == f.suffix => t.clone(),
+                _ => [
+                    row(0, f.type_id),
+                    row(0, f.type_id),
+                    row(1, 0),
+                    row(1, f.type_id),
+                ]
+                .join("\n"),
+            };
+            std::fs::write(voxsim_path(&dir, "P", f.suffix), text).expect("write");
+        }
+        dir
+    }
+
+    fn import_error(tag: &str, text: String) -> String {
+        let dir = fixture(tag, Some(("cube_capsule", text)));
+        let out = dir.join("out");
+        let err = import_voxsim_to(&dir, "P", &out).expect_err("malformed input must fail");
+        assert!(!out.exists(), "nothing may be written on error");
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .expect("read dir")
+            .filter_map(Result::ok)
+            .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+            .collect();
+        assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+        let _ = std::fs::remove_dir_all(&dir);
+        err.to_string()
+    }
+
+    #[test]
+    fn good_files_import_keeping_theme_rows_and_round_trip_through_export() {
+        let dir = fixture("good", None);
+        let ds = import_voxsim_to(&dir, "P", &dir.join("ds")).expect("import");
+        assert_eq!(ds.objects.len(), 5);
+        assert!(
+            ds.objects
+                .iter()
+                .all(|o| o.records.len() == 3 || o.type_id == 0)
+        );
+        assert_eq!(
+            ds.object("small_cube").map(DatasetObject::kind),
+            Some("cube")
+        );
+        let exp = dir.join("exp");
+        export_voxsim(&ds, "Q", &exp).expect("export");
+        let back = import_voxsim(&exp, "Q").expect("reimport");
+        assert_eq!(back.objects, ds.objects);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn wrong_column_count_names_file_and_line() {
+        let msg = import_error("cols", format!("{}\n{}\n1,3,0,2", row(0, 3), row(0, 3)));
+        assert!(
+            msg.contains("P-cube_capsule.csv:3") && msg.contains("found 4"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn non_number_names_file_and_line() {
+        let bad = row(1, 3).replace("7.5", "seven");
+        let msg = import_error("nan", format!("{}\n{}", row(0, 3), bad));
+        assert!(
+            msg.contains("P-cube_capsule.csv:2") && msg.contains("seven"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn empty_class_names_file() {
+        let msg = import_error("empty", format!("{}\n{}", row(0, 0), row(1, 0)));
+        assert!(
+            msg.contains("P-cube_capsule.csv") && msg.contains("empty class"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn scattered_episode_names_file_and_line() {
+        let text = [row(0, 3), row(1, 3), row(2, 3), row(1, 3)].join("\n");
+        let msg = import_error("scatter", text);
+        assert!(
+            msg.contains("P-cube_capsule.csv:4") && msg.contains("episode 1"),
+            "{msg}"
+        );
+    }
+}

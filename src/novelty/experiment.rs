@@ -1,0 +1,864 @@
+//! The experiment runner: per repetition train the classifier on the known classes,
+//! evaluate it on their dev-test episodes and judge every object of the dataset.
+//!
+//! Splits per known class: training = its first `min over known classes of episodes - 10`
+//! episodes (90 on dataset 122521), dev-test = its last 10 episodes. Training episodes are
+//! stacked class by class in dataset order (as the notebooks do, which with in-order
+//! batches of 100 and the last partial batch dropped means some episodes are never seen).
+
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::{Serialize, Serializer, ser::SerializeMap};
+
+use super::cnn::{Activation, Cnn, CnnError, CnnShape, HIDDEN, Outputs, TrainConfig, argmax_rows};
+use super::detect::{Judgement, NoveltyParams, judge, majority};
+use super::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episodes};
+use super::ood::{OodModel, SCORE_NAMES};
+use crate::analysis::stats::{auroc, fpr_at_95_tpr, mean, wilson_ci95};
+use crate::dataset::{Dataset, DatasetError};
+
+/// The paper's threshold T on D.
+pub const DEFAULT_THRESHOLD: f64 = 25.0;
+/// Dev-test episodes per known class (the last ones).
+pub const DEV_EPISODES: usize = 10;
+
+/// Which variant of the method to run (see `DESIGN.md`, "Where the paper's text and its
+/// reference notebooks differ").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// The notebooks: tanh, batches of 100 in order (last partial dropped), embeddings of
+    /// the raw inputs (votes from standardized ones), undefined z-scores drop outliers,
+    /// `D = OR x cos / base x sum rho_S`.
+    Reference,
+    /// The paper's text: ReLU, shuffled batches of 10 episodes, standardized inputs for
+    /// votes and embeddings, outliers kept when z is undefined, `D = OR x cos / (base x sum rho_S)`.
+    Paper,
+}
+
+impl Protocol {
+    /// Hidden activation.
+    pub fn activation(self) -> Activation {
+        match self {
+            Protocol::Reference => Activation::Tanh,
+            Protocol::Paper => Activation::Relu,
+        }
+    }
+
+    /// Training configuration for `epochs` epochs.
+    pub fn train_config(self, epochs: usize) -> TrainConfig {
+        match self {
+            Protocol::Reference => TrainConfig {
+                epochs,
+                ..TrainConfig::default()
+            },
+            Protocol::Paper => TrainConfig {
+                epochs,
+                batch_size: 10,
+                shuffle: true,
+                learning_rate: 1e-3,
+            },
+        }
+    }
+
+    /// Whether the novelty test's embeddings come from the raw (unstandardized) inputs.
+    pub fn embeddings_from_raw(self) -> bool {
+        self == Protocol::Reference
+    }
+
+    /// The novelty test's parameters with threshold `t`.
+    pub fn params(self, t: f64) -> NoveltyParams {
+        match self {
+            Protocol::Reference => NoveltyParams::reference(t),
+            Protocol::Paper => NoveltyParams::paper(t),
+        }
+    }
+}
+
+impl std::str::FromStr for Protocol {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "reference" => Ok(Protocol::Reference),
+            "paper" => Ok(Protocol::Paper),
+            _ => Err(format!("unknown protocol {s:?} (reference | paper)")),
+        }
+    }
+}
+
+/// Which episodes form a candidate batch and the known reference set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BatchPolicy {
+    /// All episodes of the candidate and of the predicted class (the reference; needed on
+    /// 122521, whose sphere has only 100 episodes).
+    All,
+    /// Only episodes unused in training (for datasets large enough).
+    HeldOut,
+}
+
+impl std::str::FromStr for BatchPolicy {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "all" => Ok(BatchPolicy::All),
+            "held-out" => Ok(BatchPolicy::HeldOut),
+            _ => Err(format!("unknown batch policy {s:?} (all | held-out)")),
+        }
+    }
+}
+
+/// One experiment to run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExperimentSpec {
+    /// Name shown in reports.
+    pub name: String,
+    /// Known classes (object names of the dataset).
+    pub known: Vec<String>,
+    /// Features the classifier sees.
+    pub features: FeatureSet,
+    /// Repetitions (each a freshly initialised classifier).
+    pub reps: usize,
+    /// Threshold T on D.
+    pub threshold: f64,
+    /// Method variant.
+    pub protocol: Protocol,
+    /// Batch policy.
+    pub batch: BatchPolicy,
+    /// Seed from which each repetition's seed is derived.
+    pub seed: u64,
+    /// Training epochs (500).
+    pub epochs: usize,
+    /// Objects averaged into `mean_accuracy` (`None`: every object of the dataset).
+    pub scored: Option<Vec<String>>,
+    /// Threads (0 = all cores); repetitions run in parallel on them.
+    #[serde(skip)]
+    pub threads: usize,
+    /// Keep the novelty test's embeddings of every episode (for `--out`).
+    #[serde(skip)]
+    pub keep_embeddings: bool,
+}
+
+impl ExperimentSpec {
+    /// An experiment with the reference defaults: 10 repetitions, T = 25, seed 0, 500 epochs.
+    pub fn new(name: impl Into<String>, known: Vec<String>, features: FeatureSet) -> Self {
+        Self {
+            name: name.into(),
+            known,
+            features,
+            reps: 10,
+            threshold: DEFAULT_THRESHOLD,
+            protocol: Protocol::Reference,
+            batch: BatchPolicy::All,
+            seed: 0,
+            epochs: 500,
+            scored: None,
+            threads: 0,
+            keep_embeddings: false,
+        }
+    }
+}
+
+/// One row of the paper's experiment table (data from the reference README).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SuiteEntry {
+    /// Experiment letter.
+    pub name: &'static str,
+    /// Known classes.
+    pub known: &'static [&'static str],
+    /// Feature set.
+    pub features: FeatureSet,
+    /// Mean accuracy the reference notebook reported (T = 20, dataset 122521).
+    pub notebook_mean: f64,
+}
+
+/// Candidates averaged in the paper's table.
+pub const PAPER_SUITE_SCORED: [&str; 3] = ["cylinder", "capsule", "small_cube"];
+
+/// Experiments A-H of the paper (the reference README's table).
+pub const PAPER_SUITE: [SuiteEntry; 8] = {
+    const CS: &[&str] = &["cube", "sphere"];
+    const CSY: &[&str] = &["cube", "sphere", "cylinder"];
+    const CSP: &[&str] = &["cube", "sphere", "capsule"];
+    const ALL4: &[&str] = &["cube", "sphere", "cylinder", "capsule"];
+    use FeatureSet::{All, NoVoxml};
+    [
+        SuiteEntry {
+            name: "A",
+            known: CS,
+            features: All,
+            notebook_mean: 0.83,
+        },
+        SuiteEntry {
+            name: "B",
+            known: CSY,
+            features: All,
+            notebook_mean: 1.00,
+        },
+        SuiteEntry {
+            name: "C",
+            known: CSP,
+            features: All,
+            notebook_mean: 0.67,
+        },
+        SuiteEntry {
+            name: "D",
+            known: ALL4,
+            features: All,
+            notebook_mean: 1.00,
+        },
+        SuiteEntry {
+            name: "E",
+            known: CS,
+            features: NoVoxml,
+            notebook_mean: 0.57,
+        },
+        SuiteEntry {
+            name: "F",
+            known: CSY,
+            features: NoVoxml,
+            notebook_mean: 0.80,
+        },
+        SuiteEntry {
+            name: "G",
+            known: CSP,
+            features: NoVoxml,
+            notebook_mean: 0.77,
+        },
+        SuiteEntry {
+            name: "H",
+            known: ALL4,
+            features: NoVoxml,
+            notebook_mean: 0.90,
+        },
+    ]
+};
+
+/// The suite as specs, each a copy of `template` with the entry's name, known classes,
+/// features and the paper's scored candidates.
+pub fn paper_suite(template: &ExperimentSpec) -> Vec<ExperimentSpec> {
+    PAPER_SUITE
+        .iter()
+        .map(|e| ExperimentSpec {
+            name: e.name.to_owned(),
+            known: e.known.iter().map(|s| (*s).to_owned()).collect(),
+            features: e.features,
+            scored: Some(PAPER_SUITE_SCORED.iter().map(|s| (*s).to_owned()).collect()),
+            ..template.clone()
+        })
+        .collect()
+}
+
+/// Experiment errors.
+#[derive(Debug, thiserror::Error)]
+pub enum NoveltyError {
+    /// Reading the dataset failed.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// A name that is not an object of the dataset.
+    #[error("no object {name:?} in the dataset (objects: {available})")]
+    UnknownObject { name: String, available: String },
+    /// No known class given.
+    #[error("at least one known class is needed")]
+    NoKnown,
+    /// An object's episodes cannot be encoded.
+    #[error("object {object}: {source}")]
+    Encode {
+        object: String,
+        #[source]
+        source: EncodeError,
+    },
+    /// A known class has too few episodes for training plus dev-test.
+    #[error("known class {object} has {episodes} episodes; at least {needed} are needed")]
+    TooFewEpisodes {
+        object: String,
+        episodes: usize,
+        needed: usize,
+    },
+    /// The classifier failed.
+    #[error(transparent)]
+    Cnn(#[from] CnnError),
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    Threads(String),
+    /// Writing an output file failed.
+    #[error("{path}: {source}")]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Ground truth of a candidate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Truth {
+    /// Its kind is not among the known classes.
+    Novel,
+    /// Its kind is a known class (a small cube is a cube).
+    Known,
+}
+
+/// Results for one candidate object over the repetitions.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CandidateResult {
+    /// Object name.
+    #[serde(skip)]
+    pub object: String,
+    /// Ground truth.
+    pub truth: Truth,
+    /// Fraction of repetitions whose verdict matches the truth.
+    pub accuracy: f64,
+    /// Wilson 95% interval of the accuracy.
+    pub ci95: [f64; 2],
+    /// Verdict per repetition (`true` = novel).
+    pub verdicts: Vec<bool>,
+    /// D per repetition (`null` in JSON where undefined, i.e. OR infinite).
+    pub dissimilarity: Vec<f64>,
+    /// OR per repetition (`null` in JSON where infinite).
+    pub outlier_ratio: Vec<f64>,
+    /// Most similar known class per repetition.
+    pub most_similar: Vec<String>,
+}
+
+/// AUROC and FPR at 95% TPR of one OOD score, averaged over repetitions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OodResult {
+    /// Mean AUROC (`None` without positives or negatives).
+    pub auroc: Option<f64>,
+    /// Mean FPR at 95% TPR.
+    pub fpr95: Option<f64>,
+}
+
+/// Dev-test confusion matrix summed over repetitions (rows: true class, columns: predicted).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Confusion {
+    /// Class names in index order.
+    pub classes: Vec<String>,
+    /// Counts.
+    pub counts: Vec<Vec<usize>>,
+}
+
+/// One embedding row for the `--out` CSV.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EmbeddingRow {
+    /// Repetition index.
+    pub repetition: usize,
+    /// Object index in the dataset.
+    pub object: usize,
+    /// Episode number.
+    pub episode: u32,
+    /// The 64 values.
+    pub values: Vec<f32>,
+}
+
+/// Everything an experiment reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExperimentResult {
+    /// Experiment name.
+    pub name: String,
+    /// Known classes (dataset order).
+    pub known: Vec<String>,
+    /// Feature set.
+    pub features: FeatureSet,
+    /// Repetitions.
+    pub reps: usize,
+    /// Threshold T.
+    pub threshold: f64,
+    /// Protocol.
+    pub protocol: Protocol,
+    /// Batch policy.
+    pub batch: BatchPolicy,
+    /// The seed the repetitions' seeds were derived from.
+    pub seed: u64,
+    /// Per candidate, in dataset order.
+    #[serde(serialize_with = "candidates_map")]
+    pub candidates: Vec<CandidateResult>,
+    /// Objects averaged into `mean_accuracy`.
+    pub scored: Vec<String>,
+    /// Mean accuracy over `scored`.
+    pub mean_accuracy: f64,
+    /// Dev-test accuracy over all repetitions.
+    pub dev_accuracy: f64,
+    /// Dev-test accuracy per repetition.
+    pub dev_accuracy_per_rep: Vec<f64>,
+    /// Dev-test confusion matrix summed over repetitions.
+    pub confusion: Confusion,
+    /// OOD scores, in [`SCORE_NAMES`] order.
+    #[serde(serialize_with = "ood_map")]
+    pub ood: Vec<(String, OodResult)>,
+    /// What the OOD positives were.
+    pub ood_positives: String,
+    /// What the OOD negatives were.
+    pub ood_negatives: String,
+    /// Embeddings used by the novelty test (only with `keep_embeddings`).
+    #[serde(skip)]
+    pub embeddings: Vec<EmbeddingRow>,
+    /// Object names in dataset order (for the embedding rows).
+    #[serde(skip)]
+    pub objects: Vec<String>,
+}
+
+fn candidates_map<S: Serializer>(c: &[CandidateResult], s: S) -> Result<S::Ok, S::Error> {
+    let mut m = s.serialize_map(Some(c.len()))?;
+    for r in c {
+        m.serialize_entry(&r.object, r)?;
+    }
+    m.end()
+}
+
+fn ood_map<S: Serializer>(c: &[(String, OodResult)], s: S) -> Result<S::Ok, S::Error> {
+    let mut m = s.serialize_map(Some(c.len()))?;
+    for (k, v) in c {
+        m.serialize_entry(k, v)?;
+    }
+    m.end()
+}
+
+/// A 64-bit mix (SplitMix64) deriving independent seeds.
+pub fn mix_seed(seed: u64, index: u64) -> u64 {
+    let mut z = seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Per-repetition outcome.
+struct RepOutcome {
+    dev_correct: usize,
+    dev_total: usize,
+    confusion: Vec<Vec<usize>>,
+    judgements: Vec<(u32, Judgement)>,
+    ood: Vec<(Option<f64>, Option<f64>)>,
+    embeddings: Vec<EmbeddingRow>,
+}
+
+/// Prepared, repetition-independent inputs.
+struct Prepared {
+    known_idx: Vec<usize>,
+    encoded: Vec<Encoded>,
+    standardized: Vec<Encoded>,
+    train: Encoded,
+    labels: Vec<u32>,
+    dev: Encoded,
+    dev_labels: Vec<u32>,
+    train_eps: usize,
+    truth: Vec<Truth>,
+    shape: CnnShape,
+}
+
+fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError> {
+    let available = ds.object_names().join(", ");
+    let mut known_idx = Vec::new();
+    for k in &spec.known {
+        let i = ds
+            .objects
+            .iter()
+            .position(|o| &o.name == k)
+            .ok_or_else(|| NoveltyError::UnknownObject {
+                name: k.clone(),
+                available: available.clone(),
+            })?;
+        if !known_idx.contains(&i) {
+            known_idx.push(i);
+        }
+    }
+    if known_idx.is_empty() {
+        return Err(NoveltyError::NoKnown);
+    }
+    known_idx.sort_unstable();
+    if let Some(scored) = &spec.scored {
+        for s in scored {
+            if ds.object(s).is_none() {
+                return Err(NoveltyError::UnknownObject {
+                    name: s.clone(),
+                    available: available.clone(),
+                });
+            }
+        }
+    }
+    let encoded = ds
+        .objects
+        .iter()
+        .map(|o| {
+            encode_episodes(&o.records, spec.features).map_err(|source| NoveltyError::Encode {
+                object: o.name.clone(),
+                source,
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let min_eps = known_idx
+        .iter()
+        .map(|&i| encoded[i].len())
+        .min()
+        .unwrap_or(0);
+    if min_eps <= DEV_EPISODES {
+        let worst = known_idx
+            .iter()
+            .copied()
+            .min_by_key(|&i| encoded[i].len())
+            .unwrap_or(0);
+        return Err(NoveltyError::TooFewEpisodes {
+            object: ds.objects[worst].name.clone(),
+            episodes: min_eps,
+            needed: DEV_EPISODES + 1,
+        });
+    }
+    let train_eps = min_eps - DEV_EPISODES;
+    let train_parts: Vec<Encoded> = known_idx
+        .iter()
+        .map(|&i| encoded[i].slice(0..train_eps))
+        .collect();
+    let dev_parts: Vec<Encoded> = known_idx
+        .iter()
+        .map(|&i| {
+            let n = encoded[i].len();
+            encoded[i].slice(n - DEV_EPISODES..n)
+        })
+        .collect();
+    let train_raw = Encoded::concat(&train_parts.iter().collect::<Vec<_>>());
+    let dev_raw = Encoded::concat(&dev_parts.iter().collect::<Vec<_>>());
+    let labels: Vec<u32> = (0..known_idx.len() as u32)
+        .flat_map(|c| std::iter::repeat_n(c, train_eps))
+        .collect();
+    let dev_labels: Vec<u32> = (0..known_idx.len() as u32)
+        .flat_map(|c| std::iter::repeat_n(c, DEV_EPISODES))
+        .collect();
+    let std = Standardizer::fit(&train_raw);
+    let known_kinds: Vec<&str> = known_idx.iter().map(|&i| ds.objects[i].kind()).collect();
+    let truth = ds
+        .objects
+        .iter()
+        .map(|o| {
+            if known_kinds.contains(&o.kind()) {
+                Truth::Known
+            } else {
+                Truth::Novel
+            }
+        })
+        .collect();
+    let shape = CnnShape::new(train_raw.width, spec.features.len(), known_idx.len())?;
+    Ok(Prepared {
+        standardized: encoded.iter().map(|e| std.apply(e)).collect(),
+        train: std.apply(&train_raw),
+        dev: std.apply(&dev_raw),
+        known_idx,
+        encoded,
+        labels,
+        dev_labels,
+        train_eps,
+        truth,
+        shape,
+    })
+}
+
+fn rows(x: &[f32], dim: usize, range: std::ops::Range<usize>) -> &[f32] {
+    &x[range.start * dim..range.end * dim]
+}
+
+fn run_rep(
+    ds: &Dataset,
+    spec: &ExperimentSpec,
+    p: &Prepared,
+    rep: usize,
+    on_epoch: &(dyn Fn(usize, usize) + Sync),
+) -> Result<RepOutcome, NoveltyError> {
+    let seed = mix_seed(spec.seed, rep as u64);
+    let classes = p.known_idx.len();
+    let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
+    cnn.train(
+        &p.train,
+        &p.labels,
+        &spec.protocol.train_config(spec.epochs),
+        seed,
+        |e, _| on_epoch(rep, e),
+    )?;
+    // dev-test
+    let dev_pred = cnn.predict(&p.dev)?;
+    let mut confusion = vec![vec![0usize; classes]; classes];
+    for (&t, &y) in p.dev_labels.iter().zip(&dev_pred) {
+        confusion[t as usize][y as usize] += 1;
+    }
+    let dev_correct = p
+        .dev_labels
+        .iter()
+        .zip(&dev_pred)
+        .filter(|(a, b)| a == b)
+        .count();
+    // outputs of every object
+    let std_out: Vec<Outputs> = p
+        .standardized
+        .iter()
+        .map(|e| cnn.outputs(e))
+        .collect::<Result<_, _>>()?;
+    let raw_out: Option<Vec<Outputs>> = if spec.protocol.embeddings_from_raw() {
+        Some(
+            p.encoded
+                .iter()
+                .map(|e| cnn.outputs(e))
+                .collect::<Result<_, _>>()?,
+        )
+    } else {
+        None
+    };
+    let test_emb = |o: usize| -> &[f32] {
+        match &raw_out {
+            Some(r) => &r[o].embeddings,
+            None => &std_out[o].embeddings,
+        }
+    };
+    let batch_range = |o: usize| -> std::ops::Range<usize> {
+        let n = p.encoded[o].len();
+        match spec.batch {
+            BatchPolicy::HeldOut if p.known_idx.contains(&o) => p.train_eps..n,
+            _ => 0..n,
+        }
+    };
+    let params = spec.protocol.params(spec.threshold);
+    let mut judgements = Vec::with_capacity(ds.objects.len());
+    for (o, out) in std_out.iter().enumerate() {
+        let r = batch_range(o);
+        let votes = argmax_rows(rows(&out.logits, classes, r.clone()), classes);
+        let s = majority(&votes, classes);
+        let so = p.known_idx[s as usize];
+        let j = judge(
+            rows(test_emb(so), HIDDEN, batch_range(so)),
+            rows(test_emb(o), HIDDEN, r),
+            HIDDEN,
+            &params,
+        );
+        judgements.push((s, j));
+    }
+    // OOD scores on standardized inputs
+    let train_out = cnn.outputs(&p.train)?;
+    let model = OodModel::fit(&train_out.embeddings, &p.labels, HIDDEN, classes);
+    let dev_out = cnn.outputs(&p.dev)?;
+    let mut neg = model.scores(&dev_out.embeddings, &dev_out.logits, classes);
+    let mut pos: [Vec<f64>; 4] = Default::default();
+    for (o, out) in std_out.iter().enumerate() {
+        if p.known_idx.contains(&o) {
+            continue;
+        }
+        let sc = model.scores(&out.embeddings, &out.logits, classes);
+        let target = if p.truth[o] == Truth::Novel {
+            &mut pos
+        } else {
+            &mut neg
+        };
+        for (t, s) in target.iter_mut().zip(sc) {
+            t.extend(s);
+        }
+    }
+    let ood = (0..SCORE_NAMES.len())
+        .map(|k| (auroc(&pos[k], &neg[k]), fpr_at_95_tpr(&pos[k], &neg[k])))
+        .collect();
+    let mut embeddings = Vec::new();
+    if spec.keep_embeddings {
+        for o in 0..ds.objects.len() {
+            for (i, v) in test_emb(o).chunks(HIDDEN).enumerate() {
+                embeddings.push(EmbeddingRow {
+                    repetition: rep,
+                    object: o,
+                    episode: p.encoded[o].episodes[i],
+                    values: v.to_vec(),
+                });
+            }
+        }
+    }
+    Ok(RepOutcome {
+        dev_correct,
+        dev_total: dev_pred.len(),
+        confusion,
+        judgements,
+        ood,
+        embeddings,
+    })
+}
+
+fn mean_some(xs: impl Iterator<Item = Option<f64>>) -> Option<f64> {
+    let v: Vec<f64> = xs.flatten().collect();
+    (!v.is_empty()).then(|| mean(&v))
+}
+
+/// Runs one experiment; `on_epoch(repetition, epoch)` is called after every training epoch
+/// (from the worker threads).
+pub fn run_experiment(
+    ds: &Dataset,
+    spec: &ExperimentSpec,
+    on_epoch: &(dyn Fn(usize, usize) + Sync),
+) -> Result<ExperimentResult, NoveltyError> {
+    let p = prepare(ds, spec)?;
+    let outcomes: Vec<RepOutcome> = super::cnn::with_threads(spec.threads, || {
+        (0..spec.reps)
+            .into_par_iter()
+            .map(|rep| run_rep(ds, spec, &p, rep, on_epoch))
+            .collect::<Result<Vec<_>, _>>()
+    })
+    .map_err(|e| NoveltyError::Threads(e.to_string()))??;
+    let classes: Vec<String> = p
+        .known_idx
+        .iter()
+        .map(|&i| ds.objects[i].name.clone())
+        .collect();
+    let candidates: Vec<CandidateResult> = ds
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(o, obj)| {
+            let js: Vec<&(u32, Judgement)> = outcomes.iter().map(|r| &r.judgements[o]).collect();
+            let verdicts: Vec<bool> = js.iter().map(|(_, j)| j.novel).collect();
+            let truth = p.truth[o];
+            let correct = verdicts
+                .iter()
+                .filter(|&&v| v == (truth == Truth::Novel))
+                .count();
+            let (lo, hi) = wilson_ci95(correct, verdicts.len());
+            CandidateResult {
+                object: obj.name.clone(),
+                truth,
+                accuracy: correct as f64 / verdicts.len().max(1) as f64,
+                ci95: [lo, hi],
+                verdicts,
+                dissimilarity: js.iter().map(|(_, j)| j.dissimilarity).collect(),
+                outlier_ratio: js.iter().map(|(_, j)| j.outlier_ratio).collect(),
+                most_similar: js
+                    .iter()
+                    .map(|(s, _)| classes[*s as usize].clone())
+                    .collect(),
+            }
+        })
+        .collect();
+    let scored: Vec<String> = spec
+        .scored
+        .clone()
+        .unwrap_or_else(|| ds.objects.iter().map(|o| o.name.clone()).collect());
+    let mean_accuracy = mean(
+        &candidates
+            .iter()
+            .filter(|c| scored.contains(&c.object))
+            .map(|c| c.accuracy)
+            .collect::<Vec<_>>(),
+    );
+    let mut counts = vec![vec![0usize; classes.len()]; classes.len()];
+    for r in &outcomes {
+        for (row, add) in counts.iter_mut().zip(&r.confusion) {
+            for (c, a) in row.iter_mut().zip(add) {
+                *c += a;
+            }
+        }
+    }
+    let dev_correct: usize = outcomes.iter().map(|r| r.dev_correct).sum();
+    let dev_total: usize = outcomes.iter().map(|r| r.dev_total).sum();
+    let ood = SCORE_NAMES
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            (
+                (*name).to_owned(),
+                OodResult {
+                    auroc: mean_some(outcomes.iter().map(|r| r.ood[k].0)),
+                    fpr95: mean_some(outcomes.iter().map(|r| r.ood[k].1)),
+                },
+            )
+        })
+        .collect();
+    let known_kind_candidates: Vec<String> = ds
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(o, _)| !p.known_idx.contains(o) && p.truth[*o] == Truth::Known)
+        .map(|(_, obj)| obj.name.clone())
+        .collect();
+    let novel: Vec<String> = ds
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(o, _)| p.truth[*o] == Truth::Novel)
+        .map(|(_, obj)| obj.name.clone())
+        .collect();
+    let ood_negatives = if known_kind_candidates.is_empty() {
+        format!(
+            "dev-test episodes of the known classes ({})",
+            classes.join(", ")
+        )
+    } else {
+        format!(
+            "dev-test episodes of the known classes ({}) and all episodes of known-kind candidates ({})",
+            classes.join(", "),
+            known_kind_candidates.join(", ")
+        )
+    };
+    let ood_positives = if novel.is_empty() {
+        "none (no candidate is novel)".to_owned()
+    } else {
+        format!(
+            "all episodes of the truly novel candidates ({})",
+            novel.join(", ")
+        )
+    };
+    Ok(ExperimentResult {
+        name: spec.name.clone(),
+        known: classes.clone(),
+        features: spec.features,
+        reps: spec.reps,
+        threshold: spec.threshold,
+        protocol: spec.protocol,
+        batch: spec.batch,
+        seed: spec.seed,
+        candidates,
+        scored,
+        mean_accuracy,
+        dev_accuracy: dev_correct as f64 / dev_total.max(1) as f64,
+        dev_accuracy_per_rep: outcomes
+            .iter()
+            .map(|r| r.dev_correct as f64 / r.dev_total.max(1) as f64)
+            .collect(),
+        confusion: Confusion { classes, counts },
+        ood,
+        ood_positives,
+        ood_negatives,
+        embeddings: outcomes.into_iter().flat_map(|r| r.embeddings).collect(),
+        objects: ds.objects.iter().map(|o| o.name.clone()).collect(),
+    })
+}
+
+/// The embeddings as CSV text: `repetition,object,episode,e0..e63`.
+pub fn embeddings_csv(result: &ExperimentResult) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("repetition,object,episode");
+    for i in 0..HIDDEN {
+        let _ = write!(s, ",e{i}");
+    }
+    s.push('\n');
+    for r in &result.embeddings {
+        let name = result.objects.get(r.object).map_or("", String::as_str);
+        let _ = write!(s, "{},{},{}", r.repetition, name, r.episode);
+        for v in &r.values {
+            let _ = write!(s, ",{v}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Writes `<dir>/<name>-embeddings.csv` and `<dir>/<name>.json` atomically.
+pub fn write_outputs(result: &ExperimentResult, dir: &Path) -> Result<(), NoveltyError> {
+    let stem = crate::dataset::io::sanitize(&result.name);
+    let csv_path = dir.join(format!("{stem}-embeddings.csv"));
+    crate::fsutil::write_file_atomic(&csv_path, embeddings_csv(result).as_bytes()).map_err(
+        |source| NoveltyError::Io {
+            path: csv_path,
+            source,
+        },
+    )?;
+    let json_path = dir.join(format!("{stem}.json"));
+    let json = serde_json::to_string_pretty(result).unwrap_or_default();
+    crate::fsutil::write_file_atomic(&json_path, json.as_bytes()).map_err(|source| {
+        NoveltyError::Io {
+            path: json_path,
+            source,
+        }
+    })
+}
