@@ -72,8 +72,14 @@ pub fn axis_vector(axis: Axis) -> Vec3 {
 
 /// Angle (radians) between world up and the object's up axis.
 pub fn tilt(rot: Quat) -> f32 {
-    (rot * Vec3::Y).dot(Vec3::Y).clamp(-1.0, 1.0).acos()
+    // atan2 rather than acos: acos of a cosine near 1 loses the small angles in f32.
+    let up = rot * Vec3::Y;
+    up.cross(Vec3::Y).length().atan2(up.dot(Vec3::Y))
 }
+
+/// An axis within this angle (radians, about 3 degrees) of vertical counts as vertical for
+/// the jitter rule: a cylinder that settled a hair off upright is still upright.
+pub const VERTICAL_AXIS_TOLERANCE: f32 = 0.05;
 
 /// Direction of the release jitter, horizontal and of unit length.
 ///
@@ -84,7 +90,7 @@ pub fn jitter_direction(rotat_sym: &[Axis], rot: Quat, random_angle: f32) -> Vec
     if let [axis] = rotat_sym {
         let dir = (rot * axis_vector(*axis)).cross(Vec3::Y);
         let horizontal = Vec3::new(dir.x, 0.0, dir.z);
-        if horizontal.length() > 1e-3 {
+        if horizontal.length() > VERTICAL_AXIS_TOLERANCE.sin() {
             return horizontal.normalize();
         }
     }
@@ -147,9 +153,14 @@ mod tests {
         let lying = Quat::from_rotation_z(FRAC_PI_2);
         let d = jitter_direction(&[Axis::Y], lying, 1.0);
         assert!(close(d.x, 0.0) && close(d.y, 0.0) && close(d.z.abs(), 1.0));
-        // Upright: the axis is vertical, so the random angle decides.
+        // Upright, or a hair off it: the axis is vertical, so the random angle decides.
         let d = jitter_direction(&[Axis::Y], Quat::IDENTITY, FRAC_PI_2);
         assert!(close(d.x, 0.0) && close(d.z, 1.0));
+        let d = jitter_direction(&[Axis::Y], Quat::from_rotation_x(0.01), FRAC_PI_2);
+        assert!(close(d.x, 0.0) && close(d.z, 1.0));
+        // Tilted beyond the tolerance: perpendicular to the axis again (axis leans to -z, push along x).
+        let d = jitter_direction(&[Axis::Y], Quat::from_rotation_x(0.2), FRAC_PI_2);
+        assert!(close(d.x.abs(), 1.0) && close(d.z, 0.0));
     }
 
     #[test]
@@ -168,5 +179,6 @@ mod tests {
     fn tilt_is_zero_upright_and_a_right_angle_on_the_side() {
         assert!(close(tilt(Quat::IDENTITY), 0.0));
         assert!(close(tilt(Quat::from_rotation_x(FRAC_PI_2)), FRAC_PI_2));
+        assert!((tilt(Quat::from_rotation_z(0.0003)) - 0.0003).abs() < 1e-6, "small tilts survive");
     }
 }
