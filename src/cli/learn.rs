@@ -239,7 +239,16 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         scene: Some(scene.path.display().to_string()),
         policy: Some(args.policy.display().to_string()),
         seed: Some(args.seed),
-        ..Default::default()
+        notes: Some(format!(
+            "policy: {:?}, preset {}, trained {} steps with seed {} on scene {} ({}); tremor {} action units",
+            policy.policy.meta.algorithm,
+            policy.policy.meta.info.preset.as_deref().unwrap_or("?"),
+            policy.policy.meta.steps,
+            policy.policy.meta.seed,
+            policy.policy.meta.info.scene_file.as_deref().unwrap_or("?"),
+            policy.policy.meta.info.scene_hash.as_deref().unwrap_or("?"),
+            policy.tremor
+        )),
     };
     let parts: Vec<_> = objects
         .iter()

@@ -179,6 +179,9 @@ mod tests {
     fn tilt_is_zero_upright_and_a_right_angle_on_the_side() {
         assert!(close(tilt(Quat::IDENTITY), 0.0));
         assert!(close(tilt(Quat::from_rotation_x(FRAC_PI_2)), FRAC_PI_2));
-        assert!((tilt(Quat::from_rotation_z(0.0003)) - 0.0003).abs() < 1e-6, "small tilts survive");
+        assert!(
+            (tilt(Quat::from_rotation_z(0.0003)) - 0.0003).abs() < 1e-6,
+            "small tilts survive"
+        );
     }
 }
