@@ -160,15 +160,7 @@ pub trait Policy {
     fn act(&mut self, obs: [f32; 3]) -> Result<[f32; 2], EnvError>;
 }
 
-/// Seed of episode `episode` of a run seeded with `seed`: independent of how episodes are
-/// shared among threads, so that any thread count gives the same rows.
-pub fn episode_seed(seed: u64, episode: u32) -> u64 {
-    // SplitMix64 of the pair: well-spread seeds for neighbouring episodes.
-    let mut z = seed ^ (u64::from(episode).wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+pub use crate::seeds::episode_seed;
 
 /// Episodes per App in a batch run; fixed, so the split does not depend on the thread count.
 pub const EPISODES_PER_SHARD: u32 = 32;
@@ -193,7 +185,7 @@ pub fn run_episodes<P: Policy>(
             let mut rows = Vec::new();
             let first = shard * EPISODES_PER_SHARD;
             for episode in first..(first + EPISODES_PER_SHARD).min(episodes) {
-                let s = episode_seed(seed, episode);
+                let s = episode_seed(seed, u64::from(episode));
                 let mut policy = make_policy(s);
                 let mut obs = env.reset_episode(episode, s);
                 loop {
@@ -227,7 +219,7 @@ pub fn run_attempts<P: Policy>(
     let mut rows = Vec::with_capacity(attempts);
     let mut episode = 0;
     while rows.len() < attempts {
-        let s = episode_seed(seed, episode);
+        let s = episode_seed(seed, u64::from(episode));
         let mut policy = make_policy(s);
         let mut obs = env.reset_episode(episode, s);
         while rows.len() < attempts {

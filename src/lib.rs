@@ -13,4 +13,5 @@ pub mod fsutil;
 pub mod novelty;
 pub mod objects;
 pub mod scene;
+pub mod seeds;
 pub mod sim;

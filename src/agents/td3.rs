@@ -695,15 +695,7 @@ pub(crate) const STREAM_EXPLORE: u64 = 1;
 pub(crate) const STREAM_SAMPLE: u64 = 2;
 pub(crate) const STREAM_SMOOTH: u64 = 3;
 
-/// The seed of the environment's `k`-th episode in a run seeded `seed` (SplitMix64).
-pub fn episode_seed(seed: u64, k: u64) -> u64 {
-    let mut z = seed
-        ^ k.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(0xD1B5_4A32_D192_ED03);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+pub use crate::seeds::episode_seed;
 
 /// The training curve: the return of every finished episode and, per timestep, the mean
 /// reward of the last `window` timesteps.
