@@ -1,20 +1,26 @@
-//! The 1D-CNN classifier (candle): Conv1d(1 -> 256, kernel c, stride 8) -> act ->
+//! The 1D-CNN classifier: Conv1d(1 -> 256, kernel c, stride 8) -> act ->
 //! Conv1d(256 -> 128, kernel 4, stride 2) -> act -> flatten -> Linear 64 -> act ->
 //! Linear 64 -> act (the embedding) -> Linear classes.
 //!
-//! Both convolutions are computed as matrix products over their input windows (im2col):
-//! the windows of the first layer are fixed per episode and gathered once; for the second
-//! (kernel 4 = 2 x stride 2) the first layer's output is viewed as pairs of positions and
-//! window j is pairs j and j + 1 side by side, so no gather is needed. This is the same function as torch's `Conv1d`
-//! (weights stored as `[window position, input channel] x output channel`, a permutation of
-//! torch's layout) and several times faster on the CPU for these tiny inputs.
+//! Forward and backward passes are written by hand on preallocated `f32` buffers, with the
+//! matrix products done by the `gemm` crate (candle's own matmul kernels): for this small
+//! network a general autograd graph costs more in allocation (page faults, zeroing) than
+//! the arithmetic does. Both convolutions are matrix products over their input windows:
+//! the first layer's windows are gathered once per training (each followed by a constant 1,
+//! so its bias is the last row of its matrix). The batch is stored position-major, so
+//! positions 2p, 2p + 1 of all episodes form one contiguous block "pair p"; as the second
+//! layer's kernel is twice its stride, its output j is pair j times the first half of its
+//! kernel plus pair j + 1 times the second half: two products on shifted blocks, with no
+//! window copies. The same function as torch's `Conv1d`, with weights stored as
+//! `[window position, input channel] x output channel` (a permutation of torch's layout).
 //!
 //! Weights are drawn from a ChaCha RNG with torch's default bounds (uniform in
-//! +-1/sqrt(fan_in) for weights and biases), because candle's CPU RNG cannot be seeded:
-//! the same seed gives the same numbers.
+//! +-1/sqrt(fan_in) for weights and biases): the same seed gives the same numbers. Every
+//! product splits its output (never its inner dimension) over threads, so results are
+//! bit-identical on any number of threads.
 
-use candle_core::{D, DType, Device, Tensor, Var};
-use candle_nn::optim::{AdamW, Optimizer, ParamsAdamW};
+use candle_core::{D, Device, Tensor};
+use gemm::Parallelism;
 use rand::{Rng, SeedableRng, seq::SliceRandom};
 use rand_chacha::ChaCha8Rng;
 
@@ -30,11 +36,20 @@ pub const CONV2_FILTERS: usize = 128;
 pub const CONV2_KERNEL: usize = 4;
 /// Stride of the second convolution.
 pub const CONV2_STRIDE: usize = 2;
-// The pair view of the second convolution needs kernel = 2 x stride.
+// The pair blocks of the second convolution need kernel = 2 x stride.
 const _: () = assert!(CONV2_KERNEL == 2 * CONV2_STRIDE);
 
 /// Width of both hidden linear layers; the second one's output is the embedding.
 pub const HIDDEN: usize = 64;
+
+/// Values of one pair of first-layer positions (the second convolution's stride).
+const PAIR: usize = CONV2_STRIDE * CONV1_FILTERS;
+/// Values of one second-layer window.
+const WINDOW2: usize = CONV2_KERNEL * CONV1_FILTERS;
+
+/// Adam moments below this are flushed to zero: moments of parameters whose gradient stays
+/// zero (dead ReLU units) decay geometrically into subnormal floats, ~100x slower on x86.
+const TINY: f32 = 1e-30;
 
 /// Classifier errors.
 #[derive(Debug, thiserror::Error)]
@@ -60,49 +75,359 @@ pub enum Activation {
     Relu,
 }
 
+/// tanh as a rational function (Eigen's `ptanh_float`: odd degree-13 numerator over
+/// degree-6 denominator, clamped beyond +-7.9 where f32 tanh is +-1): within a few ulp of
+/// tanh, branch-free so loops over it vectorize, and several times faster than libm.
+#[inline(always)]
+fn fast_tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    const A1: f32 = 4.893_524_6e-3;
+    const A3: f32 = 6.372_619_3e-4;
+    const A5: f32 = 1.485_722_4e-5;
+    const A7: f32 = 5.122_297e-8;
+    const A9: f32 = -8.604_672e-11;
+    const A11: f32 = 2.000_188e-13;
+    const A13: f32 = -2.760_768_5e-16;
+    const B0: f32 = 4.893_525e-3;
+    const B2: f32 = 2.268_434_6e-3;
+    const B4: f32 = 1.185_347_1e-4;
+    const B6: f32 = 1.198_258_4e-6;
+    let small = x.abs() < 4e-4;
+    let xc = x.clamp(-CLAMP, CLAMP);
+    let x2 = xc * xc;
+    let mut p = A13;
+    p = p * x2 + A11;
+    p = p * x2 + A9;
+    p = p * x2 + A7;
+    p = p * x2 + A5;
+    p = p * x2 + A3;
+    p = p * x2 + A1;
+    p *= xc;
+    let mut q = B6;
+    q = q * x2 + B4;
+    q = q * x2 + B2;
+    q = q * x2 + B0;
+    if small { x } else { p / q }
+}
+
 impl Activation {
-    fn apply(self, t: &Tensor) -> candle_core::Result<Tensor> {
+    /// The activation of one value.
+    #[inline(always)]
+    fn value(self, x: f32) -> f32 {
         match self {
-            Activation::Tanh => t.contiguous()?.apply_op1(FastTanh),
-            Activation::Relu => t.relu(),
+            Activation::Tanh => fast_tanh(x),
+            Activation::Relu => x.max(0.0),
+        }
+    }
+
+    /// The derivative expressed through the output `y` (`1 - y^2`; ReLU: `y > 0`).
+    #[inline(always)]
+    fn grad(self, y: f32, g: f32) -> f32 {
+        match self {
+            Activation::Tanh => g * (1.0 - y * y),
+            Activation::Relu => {
+                if y > 0.0 {
+                    g
+                } else {
+                    0.0
+                }
+            }
         }
     }
 }
 
-/// tanh as a custom op: `1 - 2 / (exp(2x) + 1)` with f32 `exp`, several times faster than
-/// the libm `tanhf` candle calls per element; backward `grad * (1 - y^2)`.
-struct FastTanh;
+/// Defines `$name`, which runs the `#[inline(always)]` kernel `$kernel` compiled for
+/// AVX-512 where the CPU has it (runtime check) and for the baseline target elsewhere. The
+/// kernels are element-wise (no reordered sums), so both give the same bits.
+macro_rules! simd_dispatch {
+    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),*) => $kernel:ident) => {
+        $(#[$doc])*
+        fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx512f")]
+                fn wide($($arg: $ty),*) {
+                    $kernel($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU supports AVX-512F, checked just above.
+                    unsafe { wide($($arg),*) };
+                    return;
+                }
+            }
+            $kernel($($arg),*)
+        }
+    };
+}
 
-impl candle_core::CustomOp1 for FastTanh {
-    fn name(&self) -> &'static str {
-        "fast-tanh"
+#[inline(always)]
+fn bias_act_kernel(rows: &mut [f32], bias: &[f32], act: Option<Activation>) {
+    let w = bias.len().max(1);
+    match act {
+        Some(act) if bias.is_empty() => rows.iter_mut().for_each(|y| *y = act.value(*y)),
+        Some(act) => {
+            for row in rows.chunks_exact_mut(w) {
+                for (y, b) in row.iter_mut().zip(bias) {
+                    *y = act.value(*y + b);
+                }
+            }
+        }
+        None => {
+            for row in rows.chunks_exact_mut(w) {
+                for (y, b) in row.iter_mut().zip(bias) {
+                    *y += b;
+                }
+            }
+        }
+    }
+}
+
+simd_dispatch!(
+    /// `rows[i][j] = act(rows[i][j] + bias[j])` (no bias when `bias` is empty; identity
+    /// when `act` is `None`).
+    fn bias_act(rows: &mut [f32], bias: &[f32], act: Option<Activation>) => bias_act_kernel
+);
+
+#[inline(always)]
+fn act_grad_kernel(grad: &mut [f32], out: &[f32], act: Activation) {
+    for (g, &y) in grad.iter_mut().zip(out) {
+        *g = act.grad(y, *g);
+    }
+}
+
+simd_dispatch!(
+    /// `grad *= act'` given the activation's outputs `out` (gradient through the activation).
+    fn act_grad(grad: &mut [f32], out: &[f32], act: Activation) => act_grad_kernel
+);
+
+/// Constants of one Adam step (torch semantics, bias-corrected, no weight decay).
+#[derive(Debug, Clone, Copy)]
+struct AdamStep {
+    beta1: f32,
+    one_minus_beta1: f32,
+    beta2: f32,
+    one_minus_beta2: f32,
+    /// `1 / (1 - beta1^t)`.
+    scale_m: f32,
+    /// `1 / (1 - beta2^t)`.
+    scale_v: f32,
+    lr: f32,
+    eps: f32,
+}
+
+#[inline(always)]
+fn adam_kernel(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) {
+    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+        let nm = s.beta1 * *m + s.one_minus_beta1 * g;
+        let nv = s.beta2 * *v + s.one_minus_beta2 * (g * g);
+        *m = if nm.abs() < TINY { 0.0 } else { nm };
+        *v = if nv < TINY { 0.0 } else { nv };
+        let m_hat = *m * s.scale_m;
+        let v_hat = *v * s.scale_v;
+        *p -= (m_hat / (v_hat.sqrt() + s.eps)) * s.lr;
+    }
+}
+
+simd_dispatch!(
+    /// One Adam update of parameters `p` with gradients `g` and moments `m`, `v`.
+    fn adam(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) => adam_kernel
+);
+
+/// Sums of the columns of the `width`-wide rows of each of `blocks` into `dst`.
+fn col_sums<'a>(dst: &mut [f32], blocks: impl Iterator<Item = &'a [f32]>) {
+    dst.fill(0.0);
+    let w = dst.len().max(1);
+    for block in blocks {
+        for row in block.chunks_exact(w) {
+            for (d, x) in dst.iter_mut().zip(row) {
+                *d += x;
+            }
+        }
+    }
+}
+
+/// A strided matrix inside a slice: element (i, j) at `off + i * rs + j * cs`.
+#[derive(Debug, Clone, Copy)]
+struct View {
+    off: usize,
+    rows: usize,
+    cols: usize,
+    rs: usize,
+    cs: usize,
+}
+
+impl View {
+    /// A row-major `rows x cols` matrix at `off`.
+    fn rm(off: usize, rows: usize, cols: usize) -> Self {
+        Self {
+            off,
+            rows,
+            cols,
+            rs: cols,
+            cs: 1,
+        }
     }
 
-    fn cpu_fwd(
-        &self,
-        storage: &candle_core::CpuStorage,
-        layout: &candle_core::Layout,
-    ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
-        let candle_core::CpuStorage::F32(data) = storage else {
-            candle_core::bail!("fast-tanh expects f32")
-        };
-        let Some((start, end)) = layout.contiguous_offsets() else {
-            candle_core::bail!("fast-tanh expects a contiguous input")
-        };
-        let out: Vec<f32> = data[start..end]
-            .iter()
-            .map(|&x| 1.0 - 2.0 / ((2.0 * x).exp() + 1.0))
-            .collect();
-        Ok((candle_core::CpuStorage::F32(out), layout.shape().clone()))
+    /// The transpose (no copy).
+    fn t(self) -> Self {
+        Self {
+            off: self.off,
+            rows: self.cols,
+            cols: self.rows,
+            rs: self.cs,
+            cs: self.rs,
+        }
     }
 
-    fn bwd(
-        &self,
-        _arg: &Tensor,
-        res: &Tensor,
-        grad_res: &Tensor,
-    ) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some((grad_res * res.sqr()?.affine(-1.0, 1.0)?)?))
+    /// One past the last element it touches.
+    fn end(&self) -> usize {
+        if self.rows == 0 || self.cols == 0 {
+            self.off
+        } else {
+            self.off + (self.rows - 1) * self.rs + (self.cols - 1) * self.cs + 1
+        }
+    }
+}
+
+/// `dst = a b` (or `dst += a b` when `accumulate`) with the gemm crate.
+///
+/// Panics when the shapes disagree or a view leaves its slice: that is a bug of this
+/// module, and the check is what makes the raw-pointer call sound.
+#[allow(clippy::too_many_arguments)]
+fn matmul(
+    dst: &mut [f32],
+    d: View,
+    accumulate: bool,
+    a_buf: &[f32],
+    a: View,
+    b_buf: &[f32],
+    b: View,
+    par: Parallelism,
+) {
+    assert!(
+        a.rows == d.rows && b.cols == d.cols && a.cols == b.rows,
+        "matmul shapes"
+    );
+    assert!(
+        d.end() <= dst.len() && a.end() <= a_buf.len() && b.end() <= b_buf.len(),
+        "matmul view out of bounds"
+    );
+    if d.rows == 0 || d.cols == 0 {
+        return;
+    }
+    if a.cols == 0 {
+        if !accumulate {
+            for i in 0..d.rows {
+                for j in 0..d.cols {
+                    dst[d.off + i * d.rs + j * d.cs] = 0.0;
+                }
+            }
+        }
+        return;
+    }
+    // SAFETY: every element the call reads or writes lies inside its slice (checked above;
+    // strides are non-negative), `dst` is borrowed mutably so it aliases neither operand,
+    // and f32 is a type gemm supports.
+    unsafe {
+        gemm::gemm(
+            d.rows,
+            d.cols,
+            a.cols,
+            dst.as_mut_ptr().add(d.off),
+            d.cs as isize,
+            d.rs as isize,
+            accumulate,
+            a_buf.as_ptr().add(a.off),
+            a.cs as isize,
+            a.rs as isize,
+            b_buf.as_ptr().add(b.off),
+            b.cs as isize,
+            b.rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            par,
+        );
+    }
+}
+
+/// Element-wise passes shorter than this stay on one thread.
+const PAR_MIN: usize = 1 << 15;
+
+/// Number of pieces to split element-wise work of `len` values into.
+fn pieces(par: Parallelism, len: usize) -> usize {
+    match par {
+        Parallelism::Rayon(n) if len >= PAR_MIN => n.max(1),
+        _ => 1,
+    }
+}
+
+/// Piece length: `len / pieces`, rounded up to whole rows of `row` values.
+fn piece_len(len: usize, pieces: usize, row: usize) -> usize {
+    let row = row.max(1);
+    len.div_ceil(pieces.max(1)).div_ceil(row).max(1) * row
+}
+
+/// [`bias_act`] split over the pool's threads (same result: element-wise).
+fn par_bias_act(rows: &mut [f32], bias: &[f32], act: Option<Activation>, par: Parallelism) {
+    use rayon::prelude::*;
+    let n = pieces(par, rows.len());
+    if n < 2 {
+        return bias_act(rows, bias, act);
+    }
+    let len = piece_len(rows.len(), n, bias.len());
+    rows.par_chunks_mut(len)
+        .for_each(|r| bias_act(r, bias, act));
+}
+
+/// [`act_grad`] split over the pool's threads.
+fn par_act_grad(grad: &mut [f32], out: &[f32], act: Activation, par: Parallelism) {
+    use rayon::prelude::*;
+    let n = pieces(par, grad.len());
+    if n < 2 {
+        return act_grad(grad, out, act);
+    }
+    let len = piece_len(grad.len(), n, 1);
+    grad.par_chunks_mut(len)
+        .zip(out.par_chunks(len))
+        .for_each(|(g, y)| act_grad(g, y, act));
+}
+
+/// [`adam`] split over the pool's threads.
+fn par_adam(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep, par: Parallelism) {
+    use rayon::prelude::*;
+    let n = pieces(par, p.len());
+    if n < 2 {
+        return adam(p, g, m, v, s);
+    }
+    let len = piece_len(p.len(), n, 1);
+    p.par_chunks_mut(len)
+        .zip(g.par_chunks(len))
+        .zip(m.par_chunks_mut(len))
+        .zip(v.par_chunks_mut(len))
+        .for_each(|(((p, g), m), v)| adam(p, g, m, v, s));
+}
+
+/// Runs `a` and `b`, side by side on the pool when `par` has threads.
+fn join(par: Parallelism, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+    match par {
+        Parallelism::None => {
+            a();
+            b();
+        }
+        Parallelism::Rayon(_) => {
+            rayon::join(a, b);
+        }
+    }
+}
+
+/// Parallelism for the products: the current rayon pool's threads (see [`with_threads`]).
+fn parallelism() -> Parallelism {
+    match rayon::current_num_threads() {
+        0 | 1 => Parallelism::None,
+        n => Parallelism::Rayon(n),
     }
 }
 
@@ -152,14 +477,202 @@ impl CnnShape {
     }
 }
 
-/// The classifier with its trainable variables.
+/// Where each layer's parameters lie in the flat parameter vector. The order is the
+/// initialisation order: first convolution (bias as last row), second convolution's two
+/// kernel halves (stacked: one `[1024, 128]` matrix) and bias, then weight and bias of each
+/// linear layer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Offsets {
+    w1: usize,
+    w2: usize,
+    b2: usize,
+    w3: usize,
+    b3: usize,
+    w4: usize,
+    b4: usize,
+    w5: usize,
+    b5: usize,
+    total: usize,
+}
+
+impl Offsets {
+    fn new(s: &CnnShape) -> Self {
+        let w1 = 0;
+        let w2 = w1 + (s.channels + 1) * CONV1_FILTERS;
+        let b2 = w2 + WINDOW2 * CONV2_FILTERS;
+        let w3 = b2 + CONV2_FILTERS;
+        let b3 = w3 + s.conv2_len * CONV2_FILTERS * HIDDEN;
+        let w4 = b3 + HIDDEN;
+        let b4 = w4 + HIDDEN * HIDDEN;
+        let w5 = b4 + HIDDEN;
+        let b5 = w5 + HIDDEN * s.classes;
+        Self {
+            w1,
+            w2,
+            b2,
+            w3,
+            b3,
+            w4,
+            b4,
+            w5,
+            b5,
+            total: b5 + s.classes,
+        }
+    }
+}
+
+/// Sizes derived from a [`CnnShape`] that the passes use.
+#[derive(Debug, Clone, Copy)]
+struct Dims {
+    /// Values of a first-layer window plus the bias input (`c + 1`).
+    c1: usize,
+    /// First-layer positions the second layer reads: `2 * pairs`.
+    used: usize,
+    /// Position pairs the second layer reads: `conv2_len + 1`.
+    pairs: usize,
+    /// Second-layer output length.
+    len2: usize,
+    /// Flattened second-layer output per episode.
+    flat: usize,
+    classes: usize,
+}
+
+impl Dims {
+    fn new(s: &CnnShape) -> Self {
+        let pairs = s.conv2_len + 1;
+        Self {
+            c1: s.channels + 1,
+            used: CONV2_STRIDE * pairs,
+            pairs,
+            len2: s.conv2_len,
+            flat: s.conv2_len * CONV2_FILTERS,
+            classes: s.classes,
+        }
+    }
+}
+
+/// Activations and gradients of a batch of up to `cap` episodes, allocated once.
+///
+/// The convolution buffers are position-major: for a batch of `b` episodes, first-layer
+/// row `(p * b + e) * 2 + q` holds position `2 p + q` of episode e (pair p, position q of
+/// the pair), so pair p of all episodes is one contiguous `[b, 512]` block and the second
+/// layer is two products on shifted blocks; its output rows are `j * b + e`.
+struct Work {
+    cap: usize,
+    /// First-layer windows of one episode after another (inference gathers here first).
+    win: Vec<f32>,
+    /// First-layer windows, position-major `[used * cap, c + 1]`.
+    x: Vec<f32>,
+    /// First-layer output `[used * cap, 256]` = pairs `[pairs * cap, 512]`.
+    h1: Vec<f32>,
+    /// Second-layer output `[len2 * cap, 128]`.
+    h2: Vec<f32>,
+    /// The same per episode `[cap, len2 * 128]` (the flatten).
+    flat: Vec<f32>,
+    h3: Vec<f32>,
+    /// The embeddings.
+    h4: Vec<f32>,
+    logits: Vec<f32>,
+    /// Gradients of the loss with respect to the buffers above (empty for inference).
+    dl: Vec<f32>,
+    d4: Vec<f32>,
+    d3: Vec<f32>,
+    dflat: Vec<f32>,
+    d2: Vec<f32>,
+    d1: Vec<f32>,
+}
+
+impl Work {
+    fn new(d: &Dims, cap: usize, train: bool) -> Self {
+        let z = |n: usize| vec![0.0f32; n];
+        let g = |n: usize| if train { z(n) } else { Vec::new() };
+        Self {
+            cap,
+            win: if train {
+                Vec::new()
+            } else {
+                z(cap * d.used * d.c1)
+            },
+            x: z(cap * d.used * d.c1),
+            h1: z(cap * d.used * CONV1_FILTERS),
+            h2: z(cap * d.flat),
+            flat: z(cap * d.flat),
+            h3: z(cap * HIDDEN),
+            h4: z(cap * HIDDEN),
+            logits: z(cap * d.classes),
+            dl: g(cap * d.classes),
+            d4: g(cap * HIDDEN),
+            d3: g(cap * HIDDEN),
+            dflat: g(cap * d.flat),
+            d2: g(cap * d.flat),
+            d1: g(cap * d.used * CONV1_FILTERS),
+        }
+    }
+}
+
+/// Copies the windows of episodes `idx` (slots of `per`-value blocks of `src`, one episode
+/// after another) into `dst` in the position-major order of [`Work`].
+fn arrange(src: &[f32], idx: &[u32], d: &Dims, dst: &mut [f32]) {
+    let per = d.used * d.c1;
+    let pair = CONV2_STRIDE * d.c1;
+    let b = idx.len();
+    for p in 0..d.pairs {
+        for (e, &i) in idx.iter().enumerate() {
+            let from = i as usize * per + p * pair;
+            let to = (p * b + e) * pair;
+            dst[to..to + pair].copy_from_slice(&src[from..from + pair]);
+        }
+    }
+}
+
+/// `flat[e][j * 128 + f] = h2[(j * b + e) * 128 + f]` (`back`: the other way).
+fn flatten(h2: &mut [f32], flat: &mut [f32], b: usize, len2: usize, back: bool) {
+    let f = CONV2_FILTERS;
+    for j in 0..len2 {
+        for e in 0..b {
+            let (a, c) = ((j * b + e) * f, e * len2 * f + j * f);
+            if back {
+                h2[a..a + f].copy_from_slice(&flat[c..c + f]);
+            } else {
+                flat[c..c + f].copy_from_slice(&h2[a..a + f]);
+            }
+        }
+    }
+}
+
+/// Mean cross-entropy of `logits` (`[labels.len(), classes]`) and its gradient into `dl`.
+fn softmax_cross_entropy(logits: &[f32], labels: &[u32], classes: usize, dl: &mut [f32]) -> f32 {
+    let inv = 1.0 / labels.len().max(1) as f32;
+    let mut loss = 0.0f32;
+    for ((row, d), &t) in logits
+        .chunks_exact(classes)
+        .zip(dl.chunks_exact_mut(classes))
+        .zip(labels)
+    {
+        let max = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b));
+        let mut sum = 0.0f32;
+        for (d, &l) in d.iter_mut().zip(row) {
+            *d = (l - max).exp();
+            sum += *d;
+        }
+        loss += max + sum.ln() - row[t as usize];
+        for (j, d) in d.iter_mut().enumerate() {
+            let target = if j == t as usize { 1.0 } else { 0.0 };
+            *d = (*d / sum - target) * inv;
+        }
+    }
+    loss * inv
+}
+
+/// The classifier with its trainable parameters.
 pub struct Cnn {
     /// Layer sizes.
     pub shape: CnnShape,
     /// Hidden activation.
     pub activation: Activation,
-    vars: Vec<Var>,
-    device: Device,
+    /// All parameters, laid out as [`Offsets`] says.
+    params: Vec<f32>,
+    offsets: Offsets,
 }
 
 /// Per-episode outputs of the network.
@@ -196,130 +709,386 @@ impl Default for TrainConfig {
     }
 }
 
-fn uniform_var(
-    rng: &mut ChaCha8Rng,
-    shape: &[usize],
-    fan_in: usize,
-    device: &Device,
-) -> Result<Var, CnnError> {
-    let bound = 1.0 / (fan_in as f32).sqrt();
-    let n: usize = shape.iter().product();
-    let data: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
-    Ok(Var::from_vec(data, shape, device)?)
-}
-
 impl Cnn {
     /// A freshly initialised network; weights depend only on `seed`.
     pub fn new(shape: CnnShape, activation: Activation, seed: u64) -> Result<Self, CnnError> {
-        let device = Device::Cpu;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let o = Offsets::new(&shape);
         let c = shape.channels;
-        let k2 = CONV2_KERNEL * CONV1_FILTERS;
         let flat = shape.conv2_len * CONV2_FILTERS;
-        let layers: [(usize, usize); 5] = [
-            (c, CONV1_FILTERS),
-            (k2, CONV2_FILTERS),
-            (flat, HIDDEN),
-            (HIDDEN, HIDDEN),
-            (HIDDEN, shape.classes),
+        // (end of the segment, fan-in), in the order the values are drawn
+        let segments = [
+            (o.w2, c),
+            (o.b2, WINDOW2),
+            (o.w3, WINDOW2),
+            (o.b3, flat),
+            (o.w4, flat),
+            (o.b4, HIDDEN),
+            (o.w5, HIDDEN),
+            (o.b5, HIDDEN),
+            (o.total, HIDDEN),
         ];
-        // The first convolution carries its bias as the last row of its matrix (its windows
-        // end with a constant 1); the second is split into the halves W2a, W2b of its
-        // kernel plus a (1, 128) bias row; both spare candle's slow broadcast-sum backward.
-        let mut vars = Vec::with_capacity(10);
-        vars.push(uniform_var(&mut rng, &[c + 1, CONV1_FILTERS], c, &device)?);
-        let half = k2 / 2;
-        vars.push(uniform_var(&mut rng, &[half, CONV2_FILTERS], k2, &device)?);
-        vars.push(uniform_var(&mut rng, &[half, CONV2_FILTERS], k2, &device)?);
-        vars.push(uniform_var(&mut rng, &[1, CONV2_FILTERS], k2, &device)?);
-        for &(fan_in, out) in &layers[2..] {
-            vars.push(uniform_var(&mut rng, &[fan_in, out], fan_in, &device)?);
-            vars.push(uniform_var(&mut rng, &[out], fan_in, &device)?);
+        let mut params = Vec::with_capacity(o.total);
+        for (end, fan_in) in segments {
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            while params.len() < end {
+                params.push(rng.random_range(-bound..bound));
+            }
         }
         Ok(Self {
             shape,
             activation,
-            vars,
-            device,
+            params,
+            offsets: o,
         })
     }
 
-    /// The trainable variables: the first convolution's matrix (bias as last row), the
-    /// second's two kernel halves and bias row, then weight and bias of the three linear layers.
-    pub fn vars(&self) -> &[Var] {
-        &self.vars
+    fn check_width(&self, x: &Encoded) -> Result<(), CnnError> {
+        if x.width != self.shape.input_len {
+            return Err(CnnError::Data(format!(
+                "episodes have {} values, the network expects {}",
+                x.width, self.shape.input_len
+            )));
+        }
+        Ok(())
+    }
+
+    /// Writes the first `positions` windows of each of `episodes` (each followed by a
+    /// constant 1) into `dst`; the width must have been checked.
+    fn gather(
+        &self,
+        x: &Encoded,
+        episodes: impl Iterator<Item = usize>,
+        positions: usize,
+        dst: &mut [f32],
+    ) {
+        let c = self.shape.channels;
+        let mut out = dst.chunks_exact_mut(c + 1);
+        for i in episodes {
+            let row = x.row(i);
+            for j in 0..positions {
+                let Some(w) = out.next() else { return };
+                let start = j * CONV1_STRIDE;
+                w[..c].copy_from_slice(&row[start..start + c]);
+                w[c] = 1.0;
+            }
+        }
     }
 
     /// The first layer's input windows of all episodes, each followed by a constant 1 (the
     /// bias input): a tensor (n, conv1_len, c + 1).
     pub fn windows(&self, x: &Encoded) -> Result<Tensor, CnnError> {
+        self.check_width(x)?;
         let s = self.shape;
-        if x.width != s.input_len {
-            return Err(CnnError::Data(format!(
-                "episodes have {} values, the network expects {}",
-                x.width, s.input_len
-            )));
-        }
-        let mut data = Vec::with_capacity(x.len() * s.conv1_len * (s.channels + 1));
-        for i in 0..x.len() {
-            let row = x.row(i);
-            for j in 0..s.conv1_len {
-                let start = j * CONV1_STRIDE;
-                data.extend_from_slice(&row[start..start + s.channels]);
-                data.push(1.0);
-            }
-        }
+        let mut data = vec![0.0; x.len() * s.conv1_len * (s.channels + 1)];
+        self.gather(x, 0..x.len(), s.conv1_len, &mut data);
         Ok(Tensor::from_vec(
             data,
             (x.len(), s.conv1_len, s.channels + 1),
-            &self.device,
+            &Device::Cpu,
         )?)
     }
 
-    /// Fully connected layer `layer` (0-2: the three linear layers after the convolutions).
-    fn linear(&self, layer: usize, x: &Tensor) -> candle_core::Result<Tensor> {
-        x.matmul(self.vars[4 + 2 * layer].as_tensor())?
-            .broadcast_add(self.vars[5 + 2 * layer].as_tensor())
+    /// Forward pass of the first `b` episodes of `w.x` (`b <= w.cap`).
+    fn forward_work(&self, w: &mut Work, b: usize, par: Parallelism) {
+        if b == 0 || b > w.cap {
+            return;
+        }
+        let d = Dims::new(&self.shape);
+        let (o, act, p) = (self.offsets, self.activation, &self.params[..]);
+        let rows = b * d.used;
+        let r2 = b * d.len2;
+        matmul(
+            &mut w.h1,
+            View::rm(0, rows, CONV1_FILTERS),
+            false,
+            &w.x,
+            View::rm(0, rows, d.c1),
+            p,
+            View::rm(o.w1, d.c1, CONV1_FILTERS),
+            par,
+        );
+        par_bias_act(&mut w.h1[..rows * CONV1_FILTERS], &[], Some(act), par);
+        // output j of episode e: pair j times the first kernel half + pair j + 1 times the
+        // second, i.e. pair blocks 0..len2 and 1..len2 + 1
+        matmul(
+            &mut w.h2,
+            View::rm(0, r2, CONV2_FILTERS),
+            false,
+            &w.h1,
+            View::rm(0, r2, PAIR),
+            p,
+            View::rm(o.w2, PAIR, CONV2_FILTERS),
+            par,
+        );
+        matmul(
+            &mut w.h2,
+            View::rm(0, r2, CONV2_FILTERS),
+            true,
+            &w.h1,
+            View::rm(b * PAIR, r2, PAIR),
+            p,
+            View::rm(o.w2 + PAIR * CONV2_FILTERS, PAIR, CONV2_FILTERS),
+            par,
+        );
+        par_bias_act(
+            &mut w.h2[..r2 * CONV2_FILTERS],
+            &p[o.b2..o.b2 + CONV2_FILTERS],
+            Some(act),
+            par,
+        );
+        flatten(&mut w.h2, &mut w.flat, b, d.len2, false);
+        matmul(
+            &mut w.h3,
+            View::rm(0, b, HIDDEN),
+            false,
+            &w.flat,
+            View::rm(0, b, d.flat),
+            p,
+            View::rm(o.w3, d.flat, HIDDEN),
+            par,
+        );
+        bias_act(&mut w.h3[..b * HIDDEN], &p[o.b3..o.b3 + HIDDEN], Some(act));
+        matmul(
+            &mut w.h4,
+            View::rm(0, b, HIDDEN),
+            false,
+            &w.h3,
+            View::rm(0, b, HIDDEN),
+            p,
+            View::rm(o.w4, HIDDEN, HIDDEN),
+            par,
+        );
+        bias_act(&mut w.h4[..b * HIDDEN], &p[o.b4..o.b4 + HIDDEN], Some(act));
+        matmul(
+            &mut w.logits,
+            View::rm(0, b, d.classes),
+            false,
+            &w.h4,
+            View::rm(0, b, HIDDEN),
+            p,
+            View::rm(o.w5, HIDDEN, d.classes),
+            par,
+        );
+        bias_act(
+            &mut w.logits[..b * d.classes],
+            &p[o.b5..o.b5 + d.classes],
+            None,
+        );
     }
 
-    /// Forward pass on windows (b, conv1_len, c): (embedding (b, 64), logits (b, classes)).
+    /// Backward pass of a full batch (`w.cap` episodes) after [`Self::forward_work`], from
+    /// the loss gradient in `w.dl`: parameter gradients into `g` (overwritten). Products
+    /// that do not depend on each other run side by side when the pool has threads.
+    fn backward_work(&self, w: &mut Work, g: &mut [f32], par: Parallelism) {
+        let b = w.cap;
+        if b == 0 || w.d1.is_empty() {
+            return;
+        }
+        let d = Dims::new(&self.shape);
+        let (o, act, p) = (self.offsets, self.activation, &self.params[..]);
+        let (h, c) = (HIDDEN, d.classes);
+        let r2 = b * d.len2;
+        let (gw, gb) = g.split_at_mut(o.b5);
+        // output layer
+        join(
+            par,
+            || {
+                matmul(
+                    gw,
+                    View::rm(o.w5, h, c),
+                    false,
+                    &w.h4,
+                    View::rm(0, b, h).t(),
+                    &w.dl,
+                    View::rm(0, b, c),
+                    par,
+                );
+                col_sums(gb, std::iter::once(&w.dl[..]));
+            },
+            || {
+                matmul(
+                    &mut w.d4,
+                    View::rm(0, b, h),
+                    false,
+                    &w.dl,
+                    View::rm(0, b, c),
+                    p,
+                    View::rm(o.w5, h, c).t(),
+                    par,
+                );
+                act_grad(&mut w.d4, &w.h4, act);
+            },
+        );
+        // second linear layer
+        let (gw, gb) = g[..o.w5].split_at_mut(o.b4);
+        join(
+            par,
+            || {
+                matmul(
+                    gw,
+                    View::rm(o.w4, h, h),
+                    false,
+                    &w.h3,
+                    View::rm(0, b, h).t(),
+                    &w.d4,
+                    View::rm(0, b, h),
+                    par,
+                );
+                col_sums(gb, std::iter::once(&w.d4[..]));
+            },
+            || {
+                matmul(
+                    &mut w.d3,
+                    View::rm(0, b, h),
+                    false,
+                    &w.d4,
+                    View::rm(0, b, h),
+                    p,
+                    View::rm(o.w4, h, h).t(),
+                    par,
+                );
+                act_grad(&mut w.d3, &w.h3, act);
+            },
+        );
+        // first linear layer
+        let (gw, gb) = g[..o.w4].split_at_mut(o.b3);
+        join(
+            par,
+            || {
+                matmul(
+                    gw,
+                    View::rm(o.w3, d.flat, h),
+                    false,
+                    &w.flat,
+                    View::rm(0, b, d.flat).t(),
+                    &w.d3,
+                    View::rm(0, b, h),
+                    par,
+                );
+                col_sums(gb, std::iter::once(&w.d3[..]));
+            },
+            || {
+                matmul(
+                    &mut w.dflat,
+                    View::rm(0, b, d.flat),
+                    false,
+                    &w.d3,
+                    View::rm(0, b, h),
+                    p,
+                    View::rm(o.w3, d.flat, h).t(),
+                    par,
+                );
+            },
+        );
+        flatten(&mut w.d2, &mut w.dflat, b, d.len2, true);
+        par_act_grad(
+            &mut w.d2[..r2 * CONV2_FILTERS],
+            &w.h2[..r2 * CONV2_FILTERS],
+            act,
+            par,
+        );
+        // second convolution: kernel halves and bias | gradient of the pairs
+        let (g1, g2) = g[..o.w3].split_at_mut(o.w2);
+        let (g2w, g2b) = g2.split_at_mut(o.b2 - o.w2);
+        let half = PAIR * CONV2_FILTERS;
+        // the two sides are about equal work: one thread each when joined
+        let inner = match par {
+            Parallelism::None => par,
+            Parallelism::Rayon(_) => Parallelism::None,
+        };
+        let (d1, h1, d2) = (&mut w.d1, &w.h1, &w.d2);
+        join(
+            par,
+            || {
+                let (ga, gbk) = g2w.split_at_mut(half);
+                matmul(
+                    ga,
+                    View::rm(0, PAIR, CONV2_FILTERS),
+                    false,
+                    h1,
+                    View::rm(0, r2, PAIR).t(),
+                    d2,
+                    View::rm(0, r2, CONV2_FILTERS),
+                    inner,
+                );
+                matmul(
+                    gbk,
+                    View::rm(0, PAIR, CONV2_FILTERS),
+                    false,
+                    h1,
+                    View::rm(b * PAIR, r2, PAIR).t(),
+                    d2,
+                    View::rm(0, r2, CONV2_FILTERS),
+                    inner,
+                );
+                col_sums(g2b, std::iter::once(&d2[..r2 * CONV2_FILTERS]));
+            },
+            || {
+                // pair block p gets the second half's share of output p - 1 and the first
+                // half's of output p
+                matmul(
+                    d1,
+                    View::rm(b * PAIR, r2, PAIR),
+                    false,
+                    d2,
+                    View::rm(0, r2, CONV2_FILTERS),
+                    p,
+                    View::rm(o.w2 + half, PAIR, CONV2_FILTERS).t(),
+                    inner,
+                );
+                d1[..b * PAIR].fill(0.0);
+                matmul(
+                    d1,
+                    View::rm(0, r2, PAIR),
+                    true,
+                    d2,
+                    View::rm(0, r2, CONV2_FILTERS),
+                    p,
+                    View::rm(o.w2, PAIR, CONV2_FILTERS).t(),
+                    inner,
+                );
+            },
+        );
+        par_act_grad(&mut w.d1, &w.h1, act, par);
+        // first convolution (no input gradient needed)
+        let rows = b * d.used;
+        matmul(
+            g1,
+            View::rm(o.w1, d.c1, CONV1_FILTERS),
+            false,
+            &w.x,
+            View::rm(0, rows, d.c1).t(),
+            &w.d1,
+            View::rm(0, rows, CONV1_FILTERS),
+            par,
+        );
+    }
+
+    /// Forward pass on windows (b, conv1_len, c + 1): (embedding (b, 64), logits (b, classes)).
     pub fn forward(&self, windows: &Tensor) -> Result<(Tensor, Tensor), CnnError> {
         let s = self.shape;
-        let act = self.activation;
-        let b = windows.dim(0)?;
-        let x = windows.reshape((b * s.conv1_len, s.channels + 1))?;
-        let h1 = act.apply(&x.matmul(self.vars[0].as_tensor())?)?;
-        let h1 = h1.reshape((b, s.conv1_len, CONV1_FILTERS))?;
-        // pairs of positions (2i, 2i + 1): (b * (conv2_len + 1), 2 * 256); window j is pairs
-        // j and j + 1, so conv2 = pairs[j] W2a + pairs[j + 1] W2b (two products on the
-        // whole pair tensor, then shifted views: no window copies)
-        let npairs = s.conv2_len + 1;
-        let used = CONV2_STRIDE * npairs;
-        let h1 = if used == s.conv1_len {
-            h1
-        } else {
-            h1.narrow(1, 0, used)?
-        };
-        let pairs = h1.reshape((b * npairs, CONV2_STRIDE * CONV1_FILTERS))?;
-        let q = pairs
-            .matmul(self.vars[1].as_tensor())?
-            .reshape((b, npairs, CONV2_FILTERS))?;
-        let r = pairs
-            .matmul(self.vars[2].as_tensor())?
-            .reshape((b, npairs, CONV2_FILTERS))?;
-        let ones = Tensor::ones((b * s.conv2_len, 1), DType::F32, &self.device)?;
-        let bias = ones.matmul(self.vars[3].as_tensor())?;
-        let pre = (q
-            .narrow(1, 0, s.conv2_len)?
-            .reshape((b * s.conv2_len, CONV2_FILTERS))?
-            + r.narrow(1, 1, s.conv2_len)?
-                .reshape((b * s.conv2_len, CONV2_FILTERS))?)?;
-        let h2 = act.apply(&(pre + bias)?)?;
-        let flat = h2.reshape((b, s.conv2_len * CONV2_FILTERS))?;
-        let h3 = act.apply(&self.linear(0, &flat)?)?;
-        let emb = act.apply(&self.linear(1, &h3)?)?;
-        let logits = self.linear(2, &emb)?;
-        Ok((emb, logits))
+        let d = Dims::new(&s);
+        let (b, len, c1) = windows.dims3()?;
+        if len != s.conv1_len || c1 != d.c1 {
+            return Err(CnnError::Data(format!(
+                "windows of shape ({b}, {len}, {c1}), the network expects (n, {}, {})",
+                s.conv1_len, d.c1
+            )));
+        }
+        let data = windows.flatten_all()?.to_vec1::<f32>()?;
+        let mut w = Work::new(&d, b, false);
+        let per = d.used * c1;
+        for (dst, src) in w.win.chunks_exact_mut(per).zip(data.chunks_exact(len * c1)) {
+            dst.copy_from_slice(&src[..per]);
+        }
+        let idx: Vec<u32> = (0..b as u32).collect();
+        arrange(&w.win, &idx, &d, &mut w.x);
+        self.forward_work(&mut w, b, parallelism());
+        Ok((
+            Tensor::from_vec(w.h4, (b, HIDDEN), &Device::Cpu)?,
+            Tensor::from_vec(w.logits, (b, s.classes), &Device::Cpu)?,
+        ))
     }
 
     /// Trains with Adam (no weight decay) and mean cross-entropy on `labels` (class indices),
@@ -349,18 +1118,18 @@ impl Cnn {
                 "{n} training episodes, fewer than one batch of {bs}"
             )));
         }
-        let windows = self.windows(x)?;
-        let targets = Tensor::from_slice(labels, n, &self.device)?;
-        let mut opt = AdamW::new(
-            self.vars.clone(),
-            ParamsAdamW {
-                lr: cfg.learning_rate,
-                beta1: 0.9,
-                beta2: 0.999,
-                eps: 1e-8,
-                weight_decay: 0.0,
-            },
-        )?;
+        self.check_width(x)?;
+        let d = Dims::new(&self.shape);
+        let per = d.used * d.c1;
+        let mut windows = vec![0.0; n * per];
+        self.gather(x, 0..n, d.used, &mut windows);
+        let mut work = Work::new(&d, bs, true);
+        let mut batch_labels = vec![0u32; bs];
+        let total = self.offsets.total;
+        let (mut grads, mut m, mut v) = (vec![0.0; total], vec![0.0; total], vec![0.0; total]);
+        let par = parallelism();
+        let (beta1, beta2, eps) = (0.9f64, 0.999f64, 1e-8f64);
+        let mut step = 0i32;
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5348_5546_464c_4521);
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut trace = Vec::with_capacity(cfg.epochs);
@@ -370,22 +1139,28 @@ impl Cnn {
             }
             let mut loss_sum = 0.0f32;
             for k in 0..batches {
-                let (xb, tb) = if cfg.shuffle {
-                    let idx = Tensor::from_slice(&order[k * bs..(k + 1) * bs], bs, &self.device)?;
-                    (
-                        windows.index_select(&idx, 0)?,
-                        targets.index_select(&idx, 0)?,
-                    )
-                } else {
-                    (
-                        windows.narrow(0, k * bs, bs)?,
-                        targets.narrow(0, k * bs, bs)?,
-                    )
+                let idx = &order[k * bs..(k + 1) * bs];
+                arrange(&windows, idx, &d, &mut work.x);
+                for (t, &i) in batch_labels.iter_mut().zip(idx) {
+                    *t = labels[i as usize];
+                }
+                self.forward_work(&mut work, bs, par);
+                let loss =
+                    softmax_cross_entropy(&work.logits, &batch_labels, d.classes, &mut work.dl);
+                self.backward_work(&mut work, &mut grads, par);
+                step = step.saturating_add(1);
+                let s = AdamStep {
+                    beta1: beta1 as f32,
+                    one_minus_beta1: (1.0 - beta1) as f32,
+                    beta2: beta2 as f32,
+                    one_minus_beta2: (1.0 - beta2) as f32,
+                    scale_m: (1.0 / (1.0 - beta1.powi(step))) as f32,
+                    scale_v: (1.0 / (1.0 - beta2.powi(step))) as f32,
+                    lr: cfg.learning_rate as f32,
+                    eps: eps as f32,
                 };
-                let (_, logits) = self.forward(&xb)?;
-                let loss = candle_nn::loss::cross_entropy(&logits, &tb)?;
-                opt.backward_step(&loss)?;
-                loss_sum += loss.to_scalar::<f32>()?;
+                par_adam(&mut self.params, &grads, &mut m, &mut v, s, par);
+                loss_sum += loss;
             }
             let mean = loss_sum / batches as f32;
             trace.push(mean);
@@ -397,15 +1172,23 @@ impl Cnn {
     /// Embeddings and logits of every episode of `x` (in chunks, without gradients).
     pub fn outputs(&self, x: &Encoded) -> Result<Outputs, CnnError> {
         const CHUNK: usize = 512;
-        let mut embeddings = Vec::with_capacity(x.len() * HIDDEN);
-        let mut logits = Vec::with_capacity(x.len() * self.shape.classes);
+        self.check_width(x)?;
+        let d = Dims::new(&self.shape);
+        let n = x.len();
+        let mut embeddings = Vec::with_capacity(n * HIDDEN);
+        let mut logits = Vec::with_capacity(n * d.classes);
+        let mut work = Work::new(&d, n.min(CHUNK), false);
+        let par = parallelism();
+        let idx: Vec<u32> = (0..n.min(CHUNK) as u32).collect();
         let mut start = 0;
-        while start < x.len() {
-            let end = (start + CHUNK).min(x.len());
-            let w = self.windows(&x.slice(start..end))?;
-            let (e, l) = self.forward(&w)?;
-            embeddings.extend(e.detach().flatten_all()?.to_vec1::<f32>()?);
-            logits.extend(l.detach().flatten_all()?.to_vec1::<f32>()?);
+        while start < n {
+            let end = (start + CHUNK).min(n);
+            let b = end - start;
+            self.gather(x, start..end, d.used, &mut work.win);
+            arrange(&work.win, &idx[..b], &d, &mut work.x);
+            self.forward_work(&mut work, b, par);
+            embeddings.extend_from_slice(&work.h4[..b * HIDDEN]);
+            logits.extend_from_slice(&work.logits[..b * d.classes]);
             start = end;
         }
         Ok(Outputs { embeddings, logits })
@@ -422,18 +1205,9 @@ impl Cnn {
         Ok(candle_nn::ops::softmax(logits, D::Minus1)?)
     }
 
-    /// The values of all variables, flattened in layer order (to compare two networks).
+    /// The values of all parameters, flattened in layer order (to compare two networks).
     pub fn flat_weights(&self) -> Result<Vec<f32>, CnnError> {
-        let mut out = Vec::new();
-        for v in &self.vars {
-            out.extend(
-                v.as_tensor()
-                    .to_dtype(DType::F32)?
-                    .flatten_all()?
-                    .to_vec1::<f32>()?,
-            );
-        }
-        Ok(out)
+        Ok(self.params.clone())
     }
 }
 
@@ -469,6 +1243,16 @@ pub fn with_threads<R: Send>(
 mod tests {
     use super::*;
 
+    fn encoded(n: usize, width: usize, salt: usize) -> Encoded {
+        Encoded {
+            width,
+            data: (0..n * width)
+                .map(|i| (((i * 7919 + salt) % 1000) as f32 / 500.0 - 1.0) * 1.5)
+                .collect(),
+            episodes: (0..n as u32).collect(),
+        }
+    }
+
     #[test]
     fn layer_output_lengths_for_19_features() {
         let s = CnnShape::new(190, 19, 2).expect("shape");
@@ -486,6 +1270,170 @@ mod tests {
         assert_eq!(w.dims(), &[2, 22, 20]);
         let (e, l) = net.forward(&w).expect("forward");
         assert_eq!((e.dims(), l.dims()), (&[2, 64][..], &[2, 2][..]));
+        let out = net.outputs(&x).expect("outputs");
+        assert_eq!(
+            e.flatten_all().and_then(|t| t.to_vec1::<f32>()).ok(),
+            Some(out.embeddings)
+        );
+        assert_eq!(
+            l.flatten_all().and_then(|t| t.to_vec1::<f32>()).ok(),
+            Some(out.logits)
+        );
+    }
+
+    #[test]
+    fn fast_tanh_is_within_a_few_ulp_of_tanh() {
+        let mut worst = 0.0f64;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 5e-5;
+            let exact = f64::from(x).tanh();
+            let err = (f64::from(fast_tanh(x)) - exact).abs() / exact.abs().max(1e-30);
+            worst = worst.max(err);
+        }
+        assert!(worst < 1e-6, "relative error {worst}");
+        for x in [12.0f32, 100.0, f32::MAX] {
+            assert_eq!(fast_tanh(x), 1.0);
+            assert_eq!(fast_tanh(-x), -1.0);
+        }
+    }
+
+    /// Direct (torch-layout) evaluation of the network: loops over filters and taps.
+    fn naive_forward(net: &Cnn, episode: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let (s, o, p, act) = (net.shape, net.offsets, &net.params, net.activation);
+        let c = s.channels;
+        let h1: Vec<Vec<f32>> = (0..s.conv1_len)
+            .map(|j| {
+                (0..CONV1_FILTERS)
+                    .map(|f| {
+                        let mut z = p[o.w1 + c * CONV1_FILTERS + f];
+                        for t in 0..c {
+                            z += p[o.w1 + t * CONV1_FILTERS + f] * episode[j * CONV1_STRIDE + t];
+                        }
+                        act.value(z)
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut flat = Vec::new();
+        for j in 0..s.conv2_len {
+            for f in 0..CONV2_FILTERS {
+                let mut z = p[o.b2 + f];
+                for t in 0..CONV2_KERNEL {
+                    for ch in 0..CONV1_FILTERS {
+                        z += p[o.w2 + (t * CONV1_FILTERS + ch) * CONV2_FILTERS + f]
+                            * h1[j * CONV2_STRIDE + t][ch];
+                    }
+                }
+                flat.push(act.value(z));
+            }
+        }
+        let linear = |x: &[f32], w: usize, b: usize, out: usize, a: bool| -> Vec<f32> {
+            (0..out)
+                .map(|k| {
+                    let mut z = p[b + k];
+                    for (i, xi) in x.iter().enumerate() {
+                        z += xi * p[w + i * out + k];
+                    }
+                    if a { act.value(z) } else { z }
+                })
+                .collect()
+        };
+        let h3 = linear(&flat, o.w3, o.b3, HIDDEN, true);
+        let h4 = linear(&h3, o.w4, o.b4, HIDDEN, true);
+        let logits = linear(&h4, o.w5, o.b5, s.classes, false);
+        (h4, logits)
+    }
+
+    #[test]
+    fn batched_forward_matches_a_direct_convolution() {
+        // 72 values, 4 features: 9 first-layer positions (the last unused), 3 second-layer
+        for (width, c, act) in [
+            (72, 4, Activation::Tanh),
+            (64, 4, Activation::Relu),
+            (190, 19, Activation::Tanh),
+        ] {
+            let s = CnnShape::new(width, c, 3).expect("shape");
+            let net = Cnn::new(s, act, 11).expect("net");
+            let x = encoded(5, width, 3);
+            let out = net.outputs(&x).expect("outputs");
+            for i in 0..x.len() {
+                let (e, l) = naive_forward(&net, x.row(i));
+                let got_e = &out.embeddings[i * HIDDEN..(i + 1) * HIDDEN];
+                let got_l = &out.logits[i * 3..(i + 1) * 3];
+                for (a, b) in got_e.iter().chain(got_l).zip(e.iter().chain(&l)) {
+                    assert!((a - b).abs() < 1e-4, "{width}/{c}: {a} vs {b}");
+                }
+            }
+        }
+    }
+
+    /// Loss of `net` on a batch, and (with `grads`) its gradient by the hand-written pass.
+    fn loss(net: &Cnn, x: &Encoded, labels: &[u32], grads: Option<&mut [f32]>) -> f32 {
+        let d = Dims::new(&net.shape);
+        let mut w = Work::new(&d, x.len(), true);
+        let mut win = vec![0.0; x.len() * d.used * d.c1];
+        net.gather(x, 0..x.len(), d.used, &mut win);
+        let idx: Vec<u32> = (0..x.len() as u32).collect();
+        arrange(&win, &idx, &d, &mut w.x);
+        net.forward_work(&mut w, x.len(), Parallelism::None);
+        let l = softmax_cross_entropy(&w.logits, labels, d.classes, &mut w.dl);
+        if let Some(g) = grads {
+            net.backward_work(&mut w, g, Parallelism::None);
+        }
+        l
+    }
+
+    #[test]
+    fn backward_pass_matches_finite_differences() {
+        let s = CnnShape::new(72, 4, 3).expect("shape");
+        let mut net = Cnn::new(s, Activation::Tanh, 2).expect("net");
+        // larger weights than the init, so every layer's gradient is well above rounding
+        for p in &mut net.params {
+            *p *= 3.0;
+        }
+        let x = encoded(3, 72, 1);
+        let labels = [0, 2, 1];
+        let mut g = vec![0.0; net.offsets.total];
+        loss(&net, &x, &labels, Some(&mut g));
+        let o = net.offsets;
+        let segments = [
+            ("w1", o.w1, o.w2),
+            ("w2", o.w2, o.b2),
+            ("b2", o.b2, o.w3),
+            ("w3", o.w3, o.b3),
+            ("b3", o.b3, o.w4),
+            ("w4", o.w4, o.b4),
+            ("b4", o.b4, o.w5),
+            ("w5", o.w5, o.b5),
+            ("b5", o.b5, o.total),
+        ];
+        let h = 1e-2f32;
+        for (name, start, end) in segments {
+            let len = end - start;
+            // 40 parameters spread over the segment (coprime stride), or all of a short one
+            let picks: Vec<usize> = (0..len.min(40)).map(|k| start + (k * 7919) % len).collect();
+            let mut biggest = 0.0f32;
+            for i in picks {
+                let orig = net.params[i];
+                net.params[i] = orig + h;
+                let up = loss(&net, &x, &labels, None);
+                net.params[i] = orig - h;
+                let down = loss(&net, &x, &labels, None);
+                net.params[i] = orig;
+                let fd = (up - down) / (2.0 * h);
+                biggest = biggest.max(g[i].abs());
+                assert!(
+                    (fd - g[i]).abs() <= 2e-3 + 0.02 * g[i].abs(),
+                    "{name}[{}]: analytic {} vs finite difference {fd}",
+                    i - start,
+                    g[i]
+                );
+            }
+            assert!(
+                biggest > 1e-3,
+                "{name}: gradients all near zero ({biggest})"
+            );
+        }
     }
 
     #[test]
@@ -513,24 +1461,19 @@ mod tests {
             shuffle: true,
             learning_rate: 1e-3,
         };
-        let mut net = Cnn::new(s, Activation::Tanh, 3).expect("net");
-        let trace = net.train(&x, &labels, &cfg, 3, |_, _| {}).expect("train");
-        assert!(trace[29] < trace[0] * 0.5, "{trace:?}");
-        assert_eq!(net.predict(&x).expect("predict"), labels);
+        for act in [Activation::Tanh, Activation::Relu] {
+            let mut net = Cnn::new(s, act, 3).expect("net");
+            let trace = net.train(&x, &labels, &cfg, 3, |_, _| {}).expect("train");
+            assert!(trace[29] < trace[0] * 0.5, "{act:?}: {trace:?}");
+            assert_eq!(net.predict(&x).expect("predict"), labels);
+        }
     }
 
     #[test]
     fn one_thread_and_two_threads_train_to_the_same_bytes() {
         let s = CnnShape::new(190, 19, 2).expect("shape");
         let n = 100;
-        let data: Vec<f32> = (0..n * 190)
-            .map(|i| ((i * 7919) % 1000) as f32 / 500.0 - 1.0)
-            .collect();
-        let x = Encoded {
-            width: 190,
-            data,
-            episodes: (0..n as u32).collect(),
-        };
+        let x = encoded(n, 190, 0);
         let labels: Vec<u32> = (0..n as u32).map(|i| u32::from(i >= 50)).collect();
         let cfg = TrainConfig {
             epochs: 3,
@@ -540,7 +1483,8 @@ mod tests {
             with_threads(threads, || {
                 let mut net = Cnn::new(s, Activation::Tanh, 5).expect("net");
                 net.train(&x, &labels, &cfg, 5, |_, _| {}).expect("train");
-                net.flat_weights().expect("weights")
+                let out = net.outputs(&x).expect("outputs");
+                (net.flat_weights().expect("weights"), out)
             })
             .expect("pool")
         };
