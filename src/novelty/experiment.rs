@@ -417,14 +417,6 @@ fn ood_map<S: Serializer>(c: &[(String, OodResult)], s: S) -> Result<S::Ok, S::E
     m.end()
 }
 
-/// A 64-bit mix (SplitMix64) deriving independent seeds.
-pub fn mix_seed(seed: u64, index: u64) -> u64 {
-    let mut z = seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Per-repetition outcome.
 struct RepOutcome {
     dev_correct: usize,
@@ -565,7 +557,7 @@ fn run_rep(
     rep: usize,
     on_epoch: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RepOutcome, NoveltyError> {
-    let seed = mix_seed(spec.seed, rep as u64);
+    let seed = crate::seeds::episode_seed(spec.seed, rep as u64);
     let classes = p.known_idx.len();
     let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
     cnn.train(
