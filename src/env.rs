@@ -27,6 +27,8 @@ pub enum EnvError {
     Stuck(u32),
     #[error("environment worker thread stopped")]
     WorkerGone,
+    #[error(transparent)]
+    Config(#[from] crate::error::ConfigError),
     #[error("policy failed: {0}")]
     Policy(#[source] Box<dyn std::error::Error + Send + Sync>),
 }

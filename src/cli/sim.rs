@@ -1,14 +1,12 @@
 //! `run`, `objects` and `bench sim`.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use serde::Serialize;
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::dataset::io::records_to_csv;
-use stackplay::env::{StackEnv, run_episodes};
+use stackplay::env::run_episodes;
 use stackplay::scene::Scene;
 use stackplay::sim::summary::RunSummary;
 
@@ -173,72 +171,20 @@ pub struct BenchSimArgs {
     json: bool,
 }
 
-#[derive(Serialize)]
-struct BenchRow {
-    attempts_per_s_1: f64,
-    attempts_per_s_all: f64,
-    physics_steps_per_attempt: f64,
-}
-
 /// Measures attempts per second, headless, on one thread and on all, for each theme object.
 pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
-    let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
-    let kind = Scripted::Centred { sigma: 5.0 };
-    let mut rows = std::collections::BTreeMap::new();
-    let all = rayon::current_num_threads();
-    for name in &scene.file.themes {
-        let theme = scene.theme(name)?.clone();
-        // One thread: one environment, episodes back to back.
-        let mut env = StackEnv::new(&scene, &theme);
-        let start = Instant::now();
-        let mut attempts = 0u64;
-        for ep in 0..args.episodes {
-            let mut policy = ScriptedPolicy::new(kind, optimum, n, u64::from(ep));
-            let mut obs = env.reset(u64::from(ep));
-            loop {
-                let step = env.step(stackplay::env::Policy::act(&mut policy, obs)?)?;
-                attempts += 1;
-                obs = step.obs;
-                if step.done {
-                    break;
-                }
-            }
-        }
-        let one = attempts as f64 / start.elapsed().as_secs_f64();
-        let steps_per_attempt = env.physics_steps as f64 / attempts.max(1) as f64;
-        // All threads: the batch runner, as `run` uses it.
-        let start = Instant::now();
-        let recs = run_episodes(
-            &scene,
-            &theme,
-            args.episodes * all as u32,
-            0,
-            |s| ScriptedPolicy::new(kind, optimum, n, s),
-            || {},
-        )?;
-        let all_rate = recs.len() as f64 / start.elapsed().as_secs_f64();
-        rows.insert(
-            name.clone(),
-            BenchRow {
-                attempts_per_s_1: one,
-                attempts_per_s_all: all_rate,
-                physics_steps_per_attempt: steps_per_attempt,
-            },
-        );
-    }
+    let b = stackplay::sim::bench::bench_sim(&scene, args.episodes)?;
+    let (rows, all) = (&b.objects, b.threads_all);
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({ "objects": rows, "threads_all": all })
-        );
+        println!("{}", serde_json::to_string(&b)?);
     } else {
         println!("headless attempts per second (centred policy, sigma 5; all = {all} threads)");
         println!(
             "{:<12} {:>12} {:>12} {:>14}",
             "object", "1 thread", "all", "steps/attempt"
         );
-        for (name, r) in &rows {
+        for (name, r) in rows {
             println!(
                 "{:<12} {:>12.0} {:>12.0} {:>14.1}",
                 name, r.attempts_per_s_1, r.attempts_per_s_all, r.physics_steps_per_attempt

@@ -6,6 +6,7 @@
 //! released with a jitter impulse, simulated until it rests, has lain on the ground for a
 //! while, or the settle limit passes, then judged.
 
+pub mod bench;
 pub mod geometry;
 pub mod rules;
 pub mod summary;
