@@ -410,6 +410,52 @@ fn par_adam(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep,
         .for_each(|(((p, g), m), v)| adam(p, g, m, v, s));
 }
 
+/// Backward of a dense layer `y = x W + b` over `rows` rows: the weight gradient (into `gw`
+/// at `w_off`) and bias gradient (`gb`) on one side, `dx = dy W^T` on the other.
+#[allow(clippy::too_many_arguments)]
+fn dense_backward(
+    par: Parallelism,
+    gw: &mut [f32],
+    gb: &mut [f32],
+    params: &[f32],
+    w_off: usize,
+    n_in: usize,
+    n_out: usize,
+    rows: usize,
+    x: &[f32],
+    dy: &[f32],
+    dx: &mut [f32],
+) {
+    join(
+        par,
+        || {
+            matmul(
+                gw,
+                View::rm(w_off, n_in, n_out),
+                false,
+                x,
+                View::rm(0, rows, n_in).t(),
+                dy,
+                View::rm(0, rows, n_out),
+                par,
+            );
+            col_sums(gb, std::iter::once(dy));
+        },
+        || {
+            matmul(
+                dx,
+                View::rm(0, rows, n_in),
+                false,
+                dy,
+                View::rm(0, rows, n_out),
+                params,
+                View::rm(w_off, n_in, n_out).t(),
+                par,
+            );
+        },
+    );
+}
+
 /// Runs `a` and `b`, side by side on the pool when `par` has threads.
 fn join(par: Parallelism, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
     match par {
@@ -891,95 +937,26 @@ impl Cnn {
         let r2 = b * d.len2;
         let (gw, gb) = g.split_at_mut(o.b5);
         // output layer
-        join(
-            par,
-            || {
-                matmul(
-                    gw,
-                    View::rm(o.w5, h, c),
-                    false,
-                    &w.h4,
-                    View::rm(0, b, h).t(),
-                    &w.dl,
-                    View::rm(0, b, c),
-                    par,
-                );
-                col_sums(gb, std::iter::once(&w.dl[..]));
-            },
-            || {
-                matmul(
-                    &mut w.d4,
-                    View::rm(0, b, h),
-                    false,
-                    &w.dl,
-                    View::rm(0, b, c),
-                    p,
-                    View::rm(o.w5, h, c).t(),
-                    par,
-                );
-                act_grad(&mut w.d4, &w.h4, act);
-            },
-        );
+        dense_backward(par, gw, gb, p, o.w5, h, c, b, &w.h4, &w.dl, &mut w.d4);
+        act_grad(&mut w.d4, &w.h4, act);
         // second linear layer
         let (gw, gb) = g[..o.w5].split_at_mut(o.b4);
-        join(
-            par,
-            || {
-                matmul(
-                    gw,
-                    View::rm(o.w4, h, h),
-                    false,
-                    &w.h3,
-                    View::rm(0, b, h).t(),
-                    &w.d4,
-                    View::rm(0, b, h),
-                    par,
-                );
-                col_sums(gb, std::iter::once(&w.d4[..]));
-            },
-            || {
-                matmul(
-                    &mut w.d3,
-                    View::rm(0, b, h),
-                    false,
-                    &w.d4,
-                    View::rm(0, b, h),
-                    p,
-                    View::rm(o.w4, h, h).t(),
-                    par,
-                );
-                act_grad(&mut w.d3, &w.h3, act);
-            },
-        );
+        dense_backward(par, gw, gb, p, o.w4, h, h, b, &w.h3, &w.d4, &mut w.d3);
+        act_grad(&mut w.d3, &w.h3, act);
         // first linear layer
         let (gw, gb) = g[..o.w4].split_at_mut(o.b3);
-        join(
+        dense_backward(
             par,
-            || {
-                matmul(
-                    gw,
-                    View::rm(o.w3, d.flat, h),
-                    false,
-                    &w.flat,
-                    View::rm(0, b, d.flat).t(),
-                    &w.d3,
-                    View::rm(0, b, h),
-                    par,
-                );
-                col_sums(gb, std::iter::once(&w.d3[..]));
-            },
-            || {
-                matmul(
-                    &mut w.dflat,
-                    View::rm(0, b, d.flat),
-                    false,
-                    &w.d3,
-                    View::rm(0, b, h),
-                    p,
-                    View::rm(o.w3, d.flat, h).t(),
-                    par,
-                );
-            },
+            gw,
+            gb,
+            p,
+            o.w3,
+            d.flat,
+            h,
+            b,
+            &w.flat,
+            &w.d3,
+            &mut w.dflat,
         );
         flatten(&mut w.d2, &mut w.dflat, b, d.len2, true);
         par_act_grad(
