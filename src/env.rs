@@ -141,6 +141,31 @@ impl StackEnv {
         Err(EnvError::Stuck(self.max_updates))
     }
 
+    /// Plays episode `episode` (seeded `seed`) with `policy`, appending each attempt's record
+    /// to `rows` and calling `on_attempt` after it, until the episode ends or `rows` holds
+    /// `limit` records.
+    pub fn play_episode(
+        &mut self,
+        episode: u32,
+        seed: u64,
+        policy: &mut impl Policy,
+        rows: &mut Vec<EpisodeRecord>,
+        limit: usize,
+        on_attempt: &impl Fn(),
+    ) -> Result<(), EnvError> {
+        let mut obs = self.reset_episode(episode, seed);
+        while rows.len() < limit {
+            let step = self.step(policy.act(obs)?)?;
+            rows.push(step.record);
+            on_attempt();
+            if step.done {
+                break;
+            }
+            obs = step.obs;
+        }
+        Ok(())
+    }
+
     /// The action-space bound n.
     pub fn action_bound(&self) -> f32 {
         self.n
@@ -188,16 +213,14 @@ pub fn run_episodes<P: Policy>(
             let first = shard * EPISODES_PER_SHARD;
             for episode in first..(first + EPISODES_PER_SHARD).min(episodes) {
                 let s = episode_seed(seed, u64::from(episode));
-                let mut policy = make_policy(s);
-                let mut obs = env.reset_episode(episode, s);
-                loop {
-                    let step = env.step(policy.act(obs)?)?;
-                    rows.push(step.record);
-                    obs = step.obs;
-                    if step.done {
-                        break;
-                    }
-                }
+                env.play_episode(
+                    episode,
+                    s,
+                    &mut make_policy(s),
+                    &mut rows,
+                    usize::MAX,
+                    &|| {},
+                )?;
                 progress();
             }
             Ok(rows)
@@ -222,17 +245,14 @@ pub fn run_attempts<P: Policy>(
     let mut episode = 0;
     while rows.len() < attempts {
         let s = episode_seed(seed, u64::from(episode));
-        let mut policy = make_policy(s);
-        let mut obs = env.reset_episode(episode, s);
-        while rows.len() < attempts {
-            let step = env.step(policy.act(obs)?)?;
-            rows.push(step.record);
-            progress();
-            obs = step.obs;
-            if step.done {
-                break;
-            }
-        }
+        env.play_episode(
+            episode,
+            s,
+            &mut make_policy(s),
+            &mut rows,
+            attempts,
+            &progress,
+        )?;
         episode += 1;
     }
     Ok(rows)

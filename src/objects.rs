@@ -175,7 +175,7 @@ impl ObjectDef {
         (hi.x - lo.x) * (hi.z - lo.z)
     }
 
-    /// Volume in m^3, for mass and reports.
+    /// Volume in m^3, for reports and checks (a convex hull's is its bounding box's, an upper bound).
     pub fn volume(&self) -> f32 {
         use std::f32::consts::PI;
         match &self.shape {

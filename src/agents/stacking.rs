@@ -29,15 +29,14 @@ pub fn scale_obs(obs: [f32; 3]) -> Vec<f32> {
 /// A `StackEnv` behind the learning contract.
 pub struct StackTask {
     env: StackEnv,
-    n: f32,
 }
 
 impl StackTask {
     /// Stacking `theme` in `scene`.
     pub fn new(scene: &Scene, theme: &ObjectDef) -> Self {
-        let env = StackEnv::new(scene, theme);
-        let n = env.action_bound();
-        Self { env, n }
+        Self {
+            env: StackEnv::new(scene, theme),
+        }
     }
 }
 
@@ -56,9 +55,10 @@ impl Environment for StackTask {
 
     fn step(&mut self, action: &[f32]) -> Result<Transition, AgentError> {
         check_action(action, 2)?;
+        let world_action = to_world_action(action, self.env.action_bound());
         let step = self
             .env
-            .step(to_world_action(action, self.n))
+            .step(world_action)
             .map_err(|e| AgentError::Env(Box::new(e)))?;
         let stacked = step.outcome == Outcome::Stacked;
         Ok(Transition {

@@ -6,7 +6,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::agents::scripted::{Scripted, ScriptedPolicy};
-use crate::env::{EnvError, Policy, StackEnv, run_episodes};
+use crate::env::{EnvError, StackEnv, run_episodes};
 use crate::scene::Scene;
 
 /// Throughput for one object.
@@ -39,19 +39,19 @@ pub fn bench_sim(scene: &Scene, episodes: u32) -> Result<SimBench, EnvError> {
         let theme = scene.theme(name)?.clone();
         let mut env = StackEnv::new(scene, &theme);
         let start = Instant::now();
-        let mut attempts = 0u64;
+        let mut rows = Vec::new();
         for ep in 0..episodes {
             let mut policy = ScriptedPolicy::new(kind, optimum, n, u64::from(ep));
-            let mut obs = env.reset(u64::from(ep));
-            loop {
-                let step = env.step(policy.act(obs)?)?;
-                attempts += 1;
-                obs = step.obs;
-                if step.done {
-                    break;
-                }
-            }
+            env.play_episode(
+                ep,
+                u64::from(ep),
+                &mut policy,
+                &mut rows,
+                usize::MAX,
+                &|| {},
+            )?;
         }
+        let attempts = rows.len();
         let attempts_per_s_1 = attempts as f64 / start.elapsed().as_secs_f64();
         let physics_steps_per_attempt = env.physics_steps as f64 / attempts.max(1) as f64;
         let start = Instant::now();
