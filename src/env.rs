@@ -1,18 +1,23 @@
 //! `StackEnv`: reset/step over a headless App running the `StackingPlugin`, and its
 //! batch and vectorised forms across threads.
 
-use std::sync::mpsc;
+use std::sync::{Arc, mpsc};
 use std::time::Duration;
 
 use bevy::app::App;
 use bevy::app::TaskPoolOptions;
+use bevy::ecs::message::{MessageCursor, Messages};
 use bevy::time::{TimePlugin, TimeUpdateStrategy};
 use rayon::prelude::*;
 
 use crate::dataset::record::EpisodeRecord;
 use crate::objects::ObjectDef;
+use crate::observe::{Observer, Report};
 use crate::scene::Scene;
-use crate::sim::{AttemptCycle, AttemptResult, Outcome, Phase, SimSettings, StackingPlugin};
+use crate::sim::{
+    AttemptCycle, AttemptFinished, AttemptResult, Outcome, Phase, SimSettings, SimStep,
+    StackingPlugin,
+};
 
 /// Errors of driving the environment.
 #[derive(Debug, thiserror::Error)]
@@ -31,6 +36,57 @@ pub enum EnvError {
     Config(#[from] crate::error::ConfigError),
     #[error("policy failed: {0}")]
     Policy(#[source] Box<dyn std::error::Error + Send + Sync>),
+    #[error("stopped on request")]
+    Stopped,
+}
+
+/// Which environment of a run an App belongs to: its theme and its place in the run's
+/// order (shard, object or worker index), so a recorder can tell a run's story in order
+/// however the environments were spread over threads.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EnvKey {
+    /// The theme's object name.
+    pub object: String,
+    /// Position of this environment in the run.
+    pub order: u64,
+}
+
+/// Something that joins the App of every environment a run builds (a recorder, a mirror).
+///
+/// Systems it adds that must see every attempt belong in [`crate::sim::SimStep`]
+/// (set [`crate::sim::CycleSet::Observe`]): the headless env runs that schedule only.
+pub trait EnvHook: Send + Sync {
+    /// Adds plugins, systems or resources to a new environment's App.
+    fn attach(&self, app: &mut App, env: &EnvKey);
+}
+
+/// The hooks every environment of a run gets; empty by default.
+#[derive(Clone, Default)]
+pub struct EnvHooks(Vec<Arc<dyn EnvHook>>);
+
+impl EnvHooks {
+    /// No hooks.
+    pub fn none() -> Self {
+        Self::default()
+    }
+
+    /// These hooks and `hook`.
+    pub fn with(mut self, hook: Arc<dyn EnvHook>) -> Self {
+        self.0.push(hook);
+        self
+    }
+
+    fn attach(&self, app: &mut App, env: &EnvKey) {
+        for h in &self.0 {
+            h.attach(app, env);
+        }
+    }
+}
+
+impl std::fmt::Debug for EnvHooks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "EnvHooks({})", self.0.len())
+    }
 }
 
 /// What one step returns: the observation after it, its reward, whether the episode ended,
@@ -53,6 +109,7 @@ pub struct StackEnv {
     n: f32,
     next_episode: u32,
     max_updates: u32,
+    finished: MessageCursor<AttemptFinished>,
     /// Physics steps taken by all attempts so far.
     pub physics_steps: u64,
 }
@@ -60,6 +117,11 @@ pub struct StackEnv {
 impl StackEnv {
     /// An environment in which the theme `theme` is stacked on the scene's destination.
     pub fn new(scene: &Scene, theme: &ObjectDef) -> Self {
+        Self::with_hooks(scene, theme, &EnvHooks::none(), 0)
+    }
+
+    /// As [`StackEnv::new`], with `hooks` joining the App as environment number `order` of its run.
+    pub fn with_hooks(scene: &Scene, theme: &ObjectDef, hooks: &EnvHooks, order: u64) -> Self {
         let settings = SimSettings::new(scene, theme);
         let dt = settings.scene.physics.dt;
         let mut app = App::new();
@@ -74,9 +136,16 @@ impl StackEnv {
             .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f32(
                 dt,
             )));
+        let key = EnvKey {
+            object: theme.pred.clone(),
+            order,
+        };
+        hooks.attach(&mut app, &key);
         app.finish();
         app.cleanup();
+        // Startup (the static world), then one physics step with it alone.
         app.update();
+        app.world_mut().run_schedule(SimStep);
         let f = &settings.scene;
         let max_updates = (f.settle.limit_s / f.physics.dt).ceil() as u32 + 10;
         Self {
@@ -84,8 +153,22 @@ impl StackEnv {
             n: f.action.n,
             next_episode: 0,
             max_updates,
+            finished: MessageCursor::default(),
             physics_steps: 0,
         }
+    }
+
+    fn physics_step(&mut self) {
+        self.app.world_mut().run_schedule(SimStep);
+    }
+
+    fn take_finished(&mut self) -> Option<AttemptResult> {
+        let messages = self.app.world().resource::<Messages<AttemptFinished>>();
+        let last = self.finished.read(messages).last().map(|m| m.0);
+        if last.is_some() {
+            crate::sim::events::rotate(self.app.world_mut());
+        }
+        last
     }
 
     /// Starts the next episode with fresh objects; returns the first observation.
@@ -97,36 +180,31 @@ impl StackEnv {
     /// Starts episode number `episode` (as written to the records) with random choices from `seed`.
     pub fn reset_episode(&mut self, episode: u32, seed: u64) -> [f32; 3] {
         self.cycle_mut().request_episode(episode, seed);
-        self.app.update();
+        self.physics_step();
         self.next_episode = episode + 1;
         INITIAL_OBS
     }
 
     /// Makes one attempt with `action` in [0, n]^2 and returns what happened.
     pub fn step(&mut self, action: [f32; 2]) -> Result<Step, EnvError> {
-        let [ax, az] = action;
-        if !(ax.is_finite()
-            && az.is_finite()
-            && (0.0..=self.n).contains(&ax)
-            && (0.0..=self.n).contains(&az))
-        {
-            return Err(EnvError::ActionOutOfRange(ax, az, self.n));
-        }
+        let bad = |crate::sim::BadAction(x, z, n)| EnvError::ActionOutOfRange(x, z, n);
+        self.cycle_mut().check_action(action).map_err(bad)?;
         match self.cycle_mut().phase() {
             Phase::Ready => {}
             Phase::EpisodeOver => return Err(EnvError::EpisodeOver),
             Phase::NoEpisode | Phase::Settling => return Err(EnvError::NotReset),
         }
-        self.cycle_mut().submit_action(action);
+        self.cycle_mut().submit_action(action).map_err(bad)?;
         for _ in 0..self.max_updates {
-            self.app.update();
+            self.physics_step();
             if let Some(AttemptResult {
                 record,
                 outcome,
                 obs,
                 done,
                 steps,
-            }) = self.cycle_mut().take_finished()
+                ..
+            }) = self.take_finished()
             {
                 self.physics_steps += u64::from(steps);
                 return Ok(Step {
@@ -142,8 +220,8 @@ impl StackEnv {
     }
 
     /// Plays episode `episode` (seeded `seed`) with `policy`, appending each attempt's record
-    /// to `rows` and calling `on_attempt` after it, until the episode ends or `rows` holds
-    /// `limit` records.
+    /// to `rows` and reporting it to `observer`, until the episode ends or `rows` holds
+    /// `limit` records. Ends with [`EnvError::Stopped`] when the observer asks to stop.
     pub fn play_episode(
         &mut self,
         episode: u32,
@@ -151,19 +229,32 @@ impl StackEnv {
         policy: &mut impl Policy,
         rows: &mut Vec<EpisodeRecord>,
         limit: usize,
-        on_attempt: &impl Fn(),
+        observer: &dyn Observer,
     ) -> Result<(), EnvError> {
+        let object = self.object().to_owned();
         let mut obs = self.reset_episode(episode, seed);
         while rows.len() < limit {
+            if observer.should_stop() {
+                return Err(EnvError::Stopped);
+            }
             let step = self.step(policy.act(obs)?)?;
             rows.push(step.record);
-            on_attempt();
+            observer.report(&Report::Attempt {
+                object: &object,
+                record: &step.record,
+                done: step.done,
+            });
             if step.done {
                 break;
             }
             obs = step.obs;
         }
         Ok(())
+    }
+
+    /// The theme's object name.
+    pub fn object(&self) -> &str {
+        &self.app.world().resource::<SimSettings>().theme.pred
     }
 
     /// The action-space bound n.
@@ -192,36 +283,44 @@ pub use crate::seeds::episode_seed;
 /// Episodes per App in a batch run; fixed, so the split does not depend on the thread count.
 pub const EPISODES_PER_SHARD: u32 = 32;
 
-/// Runs `episodes` episodes of `theme` with the policies `make_policy(episode_seed)` makes,
-/// spread over rayon's threads, and returns every record in episode order.
+/// What a batch run plays: the scene, the theme, the seed its episodes' seeds derive from,
+/// and the hooks its environments get.
+#[derive(Debug, Clone, Copy)]
+pub struct RunSpec<'a> {
+    pub scene: &'a Scene,
+    pub theme: &'a ObjectDef,
+    pub seed: u64,
+    pub hooks: &'a EnvHooks,
+}
+
+/// Runs `episodes` episodes with the policies `make_policy(episode_seed)` makes, spread over
+/// rayon's threads, and returns every record in episode order.
 ///
-/// `progress` is called once per finished episode (from any thread).
+/// Every attempt is reported to `observer` (from any thread); a stop request ends the run
+/// with [`EnvError::Stopped`]. Environment k of the run is shard k (episodes 32k..32k+31).
 pub fn run_episodes<P: Policy>(
-    scene: &Scene,
-    theme: &ObjectDef,
+    run: RunSpec<'_>,
     episodes: u32,
-    seed: u64,
     make_policy: impl Fn(u64) -> P + Sync,
-    progress: impl Fn() + Sync,
+    observer: &dyn Observer,
 ) -> Result<Vec<EpisodeRecord>, EnvError> {
     let shards: Vec<u32> = (0..episodes.div_ceil(EPISODES_PER_SHARD)).collect();
     let per_shard: Result<Vec<Vec<EpisodeRecord>>, EnvError> = shards
         .par_iter()
         .map(|&shard| {
-            let mut env = StackEnv::new(scene, theme);
+            let mut env = StackEnv::with_hooks(run.scene, run.theme, run.hooks, u64::from(shard));
             let mut rows = Vec::new();
             let first = shard * EPISODES_PER_SHARD;
             for episode in first..(first + EPISODES_PER_SHARD).min(episodes) {
-                let s = episode_seed(seed, u64::from(episode));
+                let s = episode_seed(run.seed, u64::from(episode));
                 env.play_episode(
                     episode,
                     s,
                     &mut make_policy(s),
                     &mut rows,
                     usize::MAX,
-                    &|| {},
+                    observer,
                 )?;
-                progress();
             }
             Ok(rows)
         })
@@ -229,29 +328,29 @@ pub fn run_episodes<P: Policy>(
     Ok(per_shard?.into_iter().flatten().collect())
 }
 
-/// Runs episodes of `theme` on one environment until `attempts` attempts are recorded, as
-/// the paper's evaluation runs of a fixed number of timesteps (the last episode may be cut
-/// short). Episode i is seeded by `episode_seed(seed, i)`, its policy by `make_policy`.
+/// Runs episodes on one environment (number `order` of its run) until `attempts` attempts
+/// are recorded, as the paper's evaluation runs of a fixed number of timesteps (the last
+/// episode may be cut short). Episode i is seeded by `episode_seed(seed, i)`, its policy by
+/// `make_policy`; attempts are reported to `observer`, which can stop the run.
 pub fn run_attempts<P: Policy>(
-    scene: &Scene,
-    theme: &ObjectDef,
+    run: RunSpec<'_>,
+    order: u64,
     attempts: usize,
-    seed: u64,
     mut make_policy: impl FnMut(u64) -> P,
-    progress: impl Fn(),
+    observer: &dyn Observer,
 ) -> Result<Vec<EpisodeRecord>, EnvError> {
-    let mut env = StackEnv::new(scene, theme);
+    let mut env = StackEnv::with_hooks(run.scene, run.theme, run.hooks, order);
     let mut rows = Vec::with_capacity(attempts);
     let mut episode = 0;
     while rows.len() < attempts {
-        let s = episode_seed(seed, u64::from(episode));
+        let s = episode_seed(run.seed, u64::from(episode));
         env.play_episode(
             episode,
             s,
             &mut make_policy(s),
             &mut rows,
             attempts,
-            &progress,
+            observer,
         )?;
         episode += 1;
     }
@@ -277,14 +376,19 @@ pub struct VecStackEnv {
 impl VecStackEnv {
     /// Starts `k` environments of `theme` on `k` threads.
     pub fn new(scene: &Scene, theme: &ObjectDef, k: usize) -> Self {
+        Self::with_hooks(scene, theme, k, &EnvHooks::none())
+    }
+
+    /// As [`VecStackEnv::new`], with `hooks` joining each App (environment i is number i).
+    pub fn with_hooks(scene: &Scene, theme: &ObjectDef, k: usize, hooks: &EnvHooks) -> Self {
         let mut workers = Vec::new();
         let mut handles = Vec::new();
-        for _ in 0..k.max(1) {
+        for i in 0..k.max(1) {
             let (tx_cmd, rx_cmd) = mpsc::channel::<Command>();
             let (tx_reply, rx_reply) = mpsc::channel::<Reply>();
-            let (scene, theme) = (scene.clone(), theme.clone());
+            let (scene, theme, hooks) = (scene.clone(), theme.clone(), hooks.clone());
             handles.push(std::thread::spawn(move || {
-                let mut env = StackEnv::new(&scene, &theme);
+                let mut env = StackEnv::with_hooks(&scene, &theme, &hooks, i as u64);
                 for cmd in rx_cmd {
                     let reply = match cmd {
                         Command::Reset(seed) => Reply::Reset(env.reset(seed)),

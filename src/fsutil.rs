@@ -3,13 +3,20 @@
 use std::io;
 use std::path::{Path, PathBuf};
 
+/// A name part unique to this process and call: `tmp-<pid>-<counter>`.
+pub fn unique_suffix() -> String {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    format!("tmp-{}-{n}", std::process::id())
+}
+
 /// A temporary sibling of `path` (same directory, so the rename is atomic).
 fn temp_sibling(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".to_owned());
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+    path.with_file_name(format!(".{name}.{}", unique_suffix()))
 }
 
 /// Writes `bytes` to `path` so that readers see either the old file or the whole new one.

@@ -12,6 +12,8 @@ pub mod error;
 pub mod fsutil;
 pub mod novelty;
 pub mod objects;
+pub mod observe;
+pub mod recording;
 pub mod scene;
 pub mod seeds;
 pub mod sim;

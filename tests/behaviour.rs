@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
-use stackplay::env::run_episodes;
+use stackplay::env::{EnvHooks, RunSpec, run_episodes};
+use stackplay::observe::Silent;
 use stackplay::scene::Scene;
 use stackplay::sim::summary::RunSummary;
 
@@ -15,13 +16,17 @@ fn summary(scene: &Scene, name: &str) -> RunSummary {
     let theme = scene.theme(name).expect("object").clone();
     let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
     let kind = Scripted::Centred { sigma: 5.0 };
-    let rows = run_episodes(
+    let run = RunSpec {
         scene,
-        &theme,
+        theme: &theme,
+        seed: SEED,
+        hooks: &EnvHooks::none(),
+    };
+    let rows = run_episodes(
+        run,
         EPISODES,
-        SEED,
         |s| ScriptedPolicy::new(kind, optimum, n, s),
-        || {},
+        &Silent,
     )
     .expect("run");
     let s = RunSummary::of(name, &rows);

@@ -4,7 +4,8 @@ use std::path::Path;
 
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::dataset::io::records_to_csv;
-use stackplay::env::run_episodes;
+use stackplay::env::{EnvHooks, RunSpec, run_episodes};
+use stackplay::observe::Silent;
 use stackplay::scene::Scene;
 
 fn run_bytes(scene: &Scene, name: &str, threads: usize, seed: u64) -> Vec<u8> {
@@ -17,13 +18,17 @@ fn run_bytes(scene: &Scene, name: &str, threads: usize, seed: u64) -> Vec<u8> {
         .expect("pool");
     let rows = pool
         .install(|| {
-            run_episodes(
+            let run = RunSpec {
                 scene,
-                &theme,
-                40,
+                theme: &theme,
                 seed,
+                hooks: &EnvHooks::none(),
+            };
+            run_episodes(
+                run,
+                40,
                 |s| ScriptedPolicy::new(kind, optimum, n, s),
-                || {},
+                &Silent,
             )
         })
         .expect("run");

@@ -10,7 +10,8 @@ use stackplay::agents::td3::{Algorithm, train};
 use stackplay::agents::{Environment, save_trainer};
 use stackplay::analysis::cca::cca_table;
 use stackplay::dataset::{Dataset, DatasetObject, Provenance};
-use stackplay::env::run_episodes;
+use stackplay::env::{EnvHooks, RunSpec, run_episodes};
+use stackplay::observe::Silent;
 use stackplay::scene::Scene;
 
 fn scene(name: &str) -> Scene {
@@ -39,7 +40,13 @@ fn trained(scene: &Scene, preset: &str, steps: Option<u64>, seed: u64) -> PathBu
 fn check(scene: &Scene, dir: &Path, episodes: u32) -> PolicyCheck {
     let policy = ScenePolicy::load(dir, scene).expect("load");
     let theme = scene.destination.clone();
-    let rows = run_episodes(scene, &theme, episodes, 99, |s| policy.actor(s), || {}).expect("run");
+    let run = RunSpec {
+        scene,
+        theme: &theme,
+        seed: 99,
+        hooks: &EnvHooks::none(),
+    };
+    let rows = run_episodes(run, episodes, |s| policy.actor(s), &Silent).expect("run");
     check_records(scene, &theme.pred, &rows)
 }
 
@@ -85,7 +92,16 @@ fn the_three_presets_learn_what_the_paper_describes() {
         .iter()
         .map(|n| paper.theme(n).expect("theme").clone())
         .collect();
-    let runs = evaluate_objects(&paper, &policy, &objects, 1000, 0, || {}).expect("eval");
+    let runs = evaluate_objects(
+        &paper,
+        &policy,
+        &objects,
+        1000,
+        0,
+        &EnvHooks::none(),
+        &Silent,
+    )
+    .expect("eval");
     let parts = objects
         .iter()
         .zip(runs)
@@ -138,7 +154,16 @@ fn same_seed_same_weights_and_same_dataset() {
     let eval = |dir: &Path, out: &str| {
         let policy = ScenePolicy::load(dir, &paper).expect("load");
         let objects = vec![paper.theme("capsule").expect("capsule").clone()];
-        let runs = evaluate_objects(&paper, &policy, &objects, 200, 3, || {}).expect("eval");
+        let runs = evaluate_objects(
+            &paper,
+            &policy,
+            &objects,
+            200,
+            3,
+            &EnvHooks::none(),
+            &Silent,
+        )
+        .expect("eval");
         let path = tmp(out);
         let parts = vec![DatasetObject::new(
             "capsule",

@@ -87,7 +87,7 @@ fn reference_protocol_reproduces_experiments_a_to_h() {
     template.seed = 20211;
     let mut failures = Vec::new();
     for (spec, entry) in paper_suite(&template).iter().zip(&PAPER_SUITE) {
-        let r = run_experiment(&ds, spec, &|_, _| {}).expect("experiment");
+        let r = run_experiment(&ds, spec, &stackplay::observe::Silent).expect("experiment");
         eprintln!(
             "{}: mean {:.2} (notebook {:.2}), dev {:.3}",
             r.name, r.mean_accuracy, entry.notebook_mean, r.dev_accuracy

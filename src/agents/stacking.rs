@@ -1,10 +1,16 @@
 //! The stacking world as a learning environment: actions normalised to [-1, 1], observations
 //! and rewards scaled to about unit range, the 10-attempt limit a truncation.
 
+use std::path::Path;
+
 use crate::agents::environment::{Environment, Transition, check_action};
 use crate::agents::error::AgentError;
-use crate::env::{EnvError, Policy, StackEnv};
+use crate::agents::policy::{PolicyMeta, load_trainer, save_trainer};
+use crate::agents::td3::Trainer;
+use crate::dataset::record::EpisodeRecord;
+use crate::env::{EnvError, EnvHooks, Policy, RunSpec, StackEnv};
 use crate::objects::ObjectDef;
+use crate::observe::{Observer, Report};
 use crate::scene::Scene;
 use crate::sim::Outcome;
 
@@ -26,17 +32,29 @@ pub fn scale_obs(obs: [f32; 3]) -> Vec<f32> {
     vec![2.0 * (obs[0] - 1.5), obs[1] / COG_SCALE, obs[2] / COG_SCALE]
 }
 
-/// A `StackEnv` behind the learning contract.
+/// A `StackEnv` behind the learning contract; it keeps the record row of every attempt.
 pub struct StackTask {
     env: StackEnv,
+    records: Vec<EpisodeRecord>,
 }
 
 impl StackTask {
     /// Stacking `theme` in `scene`.
     pub fn new(scene: &Scene, theme: &ObjectDef) -> Self {
+        Self::with_hooks(scene, theme, &EnvHooks::none())
+    }
+
+    /// As [`StackTask::new`], with `hooks` joining the environment's App.
+    pub fn with_hooks(scene: &Scene, theme: &ObjectDef, hooks: &EnvHooks) -> Self {
         Self {
-            env: StackEnv::new(scene, theme),
+            env: StackEnv::with_hooks(scene, theme, hooks, 0),
+            records: Vec::new(),
         }
+    }
+
+    /// The record row of every attempt made so far, in order.
+    pub fn records(&self) -> &[EpisodeRecord] {
+        &self.records
     }
 }
 
@@ -60,6 +78,7 @@ impl Environment for StackTask {
             .env
             .step(world_action)
             .map_err(|e| AgentError::Env(Box::new(e)))?;
+        self.records.push(step.record);
         let stacked = step.outcome == Outcome::Stacked;
         Ok(Transition {
             obs: scale_obs(step.obs),
@@ -286,22 +305,88 @@ pub fn check_records(
     }
 }
 
-/// Lets `policy` try each of `objects` for `attempts` timesteps, one object per thread,
-/// and returns each object's records, in the order given.
+/// Lets `policy` try each of `objects` for `attempts` timesteps, one object per thread
+/// (object i is environment i of the run), and returns each object's records, in the
+/// order given. Attempts are reported to `observer`, which can stop the evaluation.
 pub fn evaluate_objects(
     scene: &Scene,
     policy: &ScenePolicy,
     objects: &[ObjectDef],
     attempts: usize,
     seed: u64,
-    progress: impl Fn() + Sync,
-) -> Result<Vec<Vec<crate::dataset::record::EpisodeRecord>>, StackingError> {
+    hooks: &EnvHooks,
+    observer: &dyn Observer,
+) -> Result<Vec<Vec<EpisodeRecord>>, StackingError> {
     use rayon::prelude::*;
     let runs: Result<Vec<_>, EnvError> = objects
         .par_iter()
-        .map(|o| crate::env::run_attempts(scene, o, attempts, seed, |s| policy.actor(s), &progress))
+        .enumerate()
+        .map(|(i, o)| {
+            let run = RunSpec {
+                scene,
+                theme: o,
+                seed,
+                hooks,
+            };
+            crate::env::run_attempts(run, i as u64, attempts, |s| policy.actor(s), observer)
+        })
         .collect();
     Ok(runs?)
+}
+
+/// A training run of a scene preset: where it saves, whether it continues a checkpoint.
+#[derive(Debug, Clone, Copy)]
+pub struct TrainJob<'a> {
+    pub scene: &'a Scene,
+    pub plan: &'a TrainPlan,
+    pub seed: u64,
+    /// The policy directory written (and read with `resume`).
+    pub out: &'a Path,
+    /// Continue the checkpoint in `out` up to the plan's steps.
+    pub resume: bool,
+    pub hooks: &'a EnvHooks,
+}
+
+/// How a training run ended.
+#[derive(Debug, Clone)]
+pub enum TrainOutcome {
+    /// All steps done; the policy is saved.
+    Finished(Box<PolicyMeta>),
+    /// Stopped on request at `step`; a checkpoint that `resume` continues is saved.
+    Stopped { step: u64, meta: Box<PolicyMeta> },
+}
+
+/// Trains a policy for `job`, reporting every step to `observer`. A stop request saves a
+/// checkpoint (weights, optimiser state, RNGs, replay buffer) that `resume` continues, so
+/// an interrupted and resumed run ends with the same weights as an uninterrupted one.
+pub fn train_preset(
+    job: TrainJob<'_>,
+    observer: &dyn Observer,
+) -> Result<TrainOutcome, StackingError> {
+    let plan = job.plan;
+    let mut env = StackTask::with_hooks(job.scene, &plan.theme, job.hooks);
+    let mut trainer = if job.resume {
+        load_trainer(job.out, env.obs_dim(), env.act_dim())?
+    } else {
+        Trainer::new(env.obs_dim(), env.act_dim(), &plan.config, job.seed)?
+    };
+    let info = plan.info(job.scene);
+    while trainer.steps_done() < plan.steps {
+        if observer.should_stop() {
+            let meta = save_trainer(job.out, &trainer, &info, true)?;
+            return Ok(TrainOutcome::Stopped {
+                step: trainer.steps_done(),
+                meta: Box::new(meta),
+            });
+        }
+        let step = trainer.step(&mut env)?;
+        observer.report(&Report::TrainStep {
+            info: &step,
+            total: plan.steps,
+        });
+    }
+    let meta = save_trainer(job.out, &trainer, &info, false)?;
+    Ok(TrainOutcome::Finished(Box::new(meta)))
 }
 
 #[cfg(test)]

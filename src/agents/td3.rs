@@ -10,7 +10,7 @@
 //! PyTorch's default `Linear` init, so the same seed gives the same networks bit for bit.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use candle_core::{Device, Storage, Tensor};
 use rand::{Rng, SeedableRng};
@@ -268,6 +268,7 @@ impl Mlp {
 
     /// Forward pass of a row-major `rows x in` input.
     fn forward(&self, x: Vec<f32>, rows: usize) -> Result<Cache, AgentError> {
+        let _scope = MatmulScope::enter();
         let n_layers = self.weights.len();
         let mut h = Tensor::from_vec(x, (rows, self.dims[0]), &Device::Cpu)?;
         let mut inputs = Vec::with_capacity(n_layers);
@@ -311,6 +312,7 @@ impl Mlp {
         params: bool,
         input: bool,
     ) -> Result<(Vec<Tensor>, Option<Vec<f32>>), AgentError> {
+        let _scope = MatmulScope::enter();
         let rows = cache.inputs[0].dims()[0];
         let mut grads = vec![None; self.params.len()];
         for l in (0..self.weights.len()).rev() {
@@ -451,30 +453,36 @@ impl Adam {
     }
 }
 
-/// 0: never chosen; 1: single-threaded; 2: multi-threaded.
-static MATMUL_THREADING: AtomicU8 = AtomicU8::new(0);
-
-/// Chooses whether candle's CPU matmuls (the gemm crate) may split across threads.
+/// Whether TD3's candle matmuls (the gemm crate) may split across threads; single by default.
 ///
-/// Process-wide (gemm's threading threshold). Unless chosen, the first [`Td3::new`] makes
-/// them single-threaded: for batch-100 400-300 networks the products are too small to split
-/// well, and on the 2-core reference machine one thread gave more updates/s than two (see
-/// `bench td3`); it also leaves other cores to environments, a GUI, or parallel evaluation.
+/// gemm's threading threshold is process-wide, so a learner sets it only for the duration
+/// of its own calls ([`MatmulScope`]) and restores it after: the CNN in the same process
+/// keeps its own threading. Single-threaded is the default because for batch-100 400-300
+/// networks the products are too small to split well (on the 2-core reference machine one
+/// thread gave more updates/s than two; see `bench td3`).
+static MATMUL_MULTITHREADED: AtomicBool = AtomicBool::new(false);
+
+/// Chooses whether TD3's matmuls may use several threads (for `bench td3`).
 pub fn set_matmul_multithreaded(multi: bool) {
-    MATMUL_THREADING.store(if multi { 2 } else { 1 }, Ordering::SeqCst);
-    gemm::set_threading_threshold(if multi {
-        gemm::DEFAULT_THREADING_THRESHOLD
-    } else {
-        usize::MAX
-    });
+    MATMUL_MULTITHREADED.store(multi, Ordering::SeqCst);
 }
 
-fn default_matmul_threading() {
-    if MATMUL_THREADING
-        .compare_exchange(0, 1, Ordering::SeqCst, Ordering::SeqCst)
-        .is_ok()
-    {
-        gemm::set_threading_threshold(usize::MAX);
+/// gemm's threading threshold set for TD3's calls while alive; the previous value comes back on drop.
+pub(crate) struct MatmulScope(usize);
+
+impl MatmulScope {
+    pub(crate) fn enter() -> Self {
+        let previous = gemm::get_threading_threshold();
+        if !MATMUL_MULTITHREADED.load(Ordering::SeqCst) {
+            gemm::set_threading_threshold(usize::MAX);
+        }
+        Self(previous)
+    }
+}
+
+impl Drop for MatmulScope {
+    fn drop(&mut self) {
+        gemm::set_threading_threshold(self.0);
     }
 }
 
@@ -511,7 +519,6 @@ impl Td3 {
         seed: u64,
     ) -> Result<Self, AgentError> {
         config.validate()?;
-        default_matmul_threading();
         if obs_dim == 0 || act_dim == 0 {
             return Err(AgentError::Config(
                 "observation and action sizes must be >= 1".into(),
@@ -621,6 +628,7 @@ impl Td3 {
                 found: batch.obs.len(),
             });
         }
+        let _scope = MatmulScope::enter();
         self.n_updates += 1;
         // Target: r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))).
         let mut next_act = self.actor_target.forward(batch.next_obs.clone(), rows)?.out;

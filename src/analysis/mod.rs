@@ -1,4 +1,5 @@
 //! Statistics and canonical correlation analysis of object logs.
 
 pub mod cca;
+pub mod pca;
 pub mod stats;

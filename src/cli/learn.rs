@@ -1,20 +1,20 @@
 //! `train`, `eval` and `policy-check`: learned policies on the stacking world.
 
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use stackplay::agents::stacking::{
-    ScenePolicy, StackTask, TrainPlan, check_records, evaluate_objects,
+    REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate_objects,
+    train_preset,
 };
-use stackplay::agents::td3::{Algorithm, Trainer};
-use stackplay::agents::{Environment, load_trainer, save_trainer};
-use stackplay::env::run_episodes;
+use stackplay::agents::td3::Algorithm;
+use stackplay::env::{EnvHooks, RunSpec, run_episodes};
+use stackplay::observe::{Observers, Silent, StopSignal};
+use stackplay::recording::Context as RecContext;
 use stackplay::scene::Scene;
 
-use super::{progress, scene_path};
+use super::{Bar, Count, RerunArgs, scene_path};
 
 /// The learning algorithm.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -52,6 +52,8 @@ pub struct TrainArgs {
     json: bool,
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    rerun: RerunArgs,
 }
 
 /// Trains a policy for a scene preset, saving it (and a checkpoint on Ctrl-C).
@@ -62,47 +64,48 @@ pub fn train(args: TrainArgs) -> Result<()> {
         AlgoArg::Ddpg => Algorithm::Ddpg,
     };
     let plan = TrainPlan::new(&scene, &args.preset, algorithm, args.steps)?;
-    let mut env = StackTask::new(&scene, &plan.theme);
-    let mut trainer = if args.resume {
-        load_trainer(&args.out, env.obs_dim(), env.act_dim())
-            .with_context(|| format!("cannot resume from {}", args.out.display()))?
-    } else {
-        Trainer::new(env.obs_dim(), env.act_dim(), &plan.config, args.seed)?
-    };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst))
-            .context("cannot catch Ctrl-C")?;
-    }
-    let bar = progress(
+    let recorder = args.rerun.open("stackplay train")?;
+    let hooks = recorder
+        .as_ref()
+        .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Train));
+    let stop = StopSignal::ctrl_c()?;
+    let bar = Bar::new(
         plan.steps,
         args.quiet || args.json,
         &format!("train {}", plan.preset),
+        Count::TrainSteps {
+            reward_scale: REWARD_SCALE,
+        },
     );
-    bar.set_position(trainer.steps_done());
-    while trainer.steps_done() < plan.steps {
-        if stop.load(Ordering::SeqCst) {
-            bar.abandon();
-            save_trainer(&args.out, &trainer, &plan.info(&scene), true)?;
+    let training = recorder.as_ref().map(|r| r.training(REWARD_SCALE));
+    let mut observers = Observers(vec![&bar, &stop]);
+    if let Some(t) = &training {
+        observers.0.push(t);
+    }
+    let job = TrainJob {
+        scene: &scene,
+        plan: &plan,
+        seed: args.seed,
+        out: &args.out,
+        resume: args.resume,
+        hooks: &hooks,
+    };
+    let outcome = train_preset(job, &observers)
+        .with_context(|| format!("training into {}", args.out.display()))?;
+    drop(hooks);
+    super::finish_recording(recorder)?;
+    let meta = match outcome {
+        TrainOutcome::Stopped { step, .. } => {
+            bar.bar.abandon();
             eprintln!(
-                "interrupted at step {}: checkpoint saved to {}; continue with --resume",
-                trainer.steps_done(),
+                "interrupted at step {step}: checkpoint saved to {}; continue with --resume",
                 args.out.display()
             );
             return Ok(());
         }
-        let info = trainer.step(&mut env)?;
-        bar.set_position(info.step);
-        if info.step % 50 == 0 {
-            bar.set_message(format!(
-                "mean reward {:.1}",
-                info.running_mean_reward / stackplay::agents::stacking::REWARD_SCALE
-            ));
-        }
-    }
-    bar.finish_and_clear();
-    let meta = save_trainer(&args.out, &trainer, &plan.info(&scene), false)?;
+        TrainOutcome::Finished(meta) => meta,
+    };
+    bar.bar.finish_and_clear();
     let last: Vec<f32> = meta
         .curve
         .episode_rewards
@@ -111,9 +114,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
         .take(20)
         .copied()
         .collect();
-    let mean_last = last.iter().sum::<f32>()
-        / last.len().max(1) as f32
-        / stackplay::agents::stacking::REWARD_SCALE;
+    let mean_last = last.iter().sum::<f32>() / last.len().max(1) as f32 / REWARD_SCALE;
     if args.json {
         println!(
             "{}",
@@ -162,14 +163,13 @@ pub fn policy_check(args: PolicyCheckArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let theme = scene.theme(&args.object)?.clone();
     let policy = ScenePolicy::load(&args.policy, &scene)?;
-    let records = run_episodes(
-        &scene,
-        &theme,
-        args.episodes,
-        args.seed,
-        |s| policy.actor(s),
-        || {},
-    )?;
+    let run = RunSpec {
+        scene: &scene,
+        theme: &theme,
+        seed: args.seed,
+        hooks: &EnvHooks::none(),
+    };
+    let records = run_episodes(run, args.episodes, |s| policy.actor(s), &Silent)?;
     let check = check_records(&scene, &theme.pred, &records);
     if args.json {
         println!("{}", serde_json::to_string(&check)?);
@@ -211,6 +211,8 @@ pub struct EvalArgs {
     out: PathBuf,
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    rerun: RerunArgs,
 }
 
 /// Lets the policy play with each object and writes the logs as a dataset.
@@ -229,11 +231,28 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         bail!("--steps must be at least 1");
     }
     let policy = ScenePolicy::load(&args.policy, &scene)?;
-    let bar = progress((args.steps * objects.len()) as u64, args.quiet, "eval");
-    let runs = evaluate_objects(&scene, &policy, &objects, args.steps, args.seed, || {
-        bar.inc(1)
-    })?;
-    bar.finish_and_clear();
+    let recorder = args.rerun.open("stackplay eval")?;
+    let hooks = recorder
+        .as_ref()
+        .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Eval));
+    let stop = StopSignal::ctrl_c()?;
+    let bar = Bar::new(
+        (args.steps * objects.len()) as u64,
+        args.quiet,
+        "eval",
+        Count::Attempts,
+    );
+    let runs = evaluate_objects(
+        &scene,
+        &policy,
+        &objects,
+        args.steps,
+        args.seed,
+        &hooks,
+        &Observers(vec![&bar, &stop]),
+    )?;
+    drop(hooks);
+    bar.bar.finish_and_clear();
     let provenance = stackplay::dataset::Provenance {
         source: "stackplay eval".to_owned(),
         scene: Some(scene.path.display().to_string()),
@@ -259,6 +278,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         })
         .collect();
     let ds = stackplay::dataset::Dataset::create(&args.out, provenance, parts)?;
+    super::finish_recording(recorder)?;
     for o in &ds.objects {
         let s = stackplay::sim::summary::RunSummary::of(&o.name, &o.records);
         if !args.quiet {

@@ -36,3 +36,102 @@ pub fn progress(len: u64, quiet: bool, what: &str) -> ProgressBar {
     bar.set_prefix(what.to_owned());
     bar
 }
+
+/// What a progress bar counts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Count {
+    /// Every recorded attempt.
+    Attempts,
+    /// Every finished episode.
+    Episodes,
+    /// Training timesteps, with the running mean reward (divided by `reward_scale`).
+    TrainSteps { reward_scale: f32 },
+    /// CNN epochs.
+    Epochs,
+}
+
+/// A terminal progress bar as one more observer of the library's long work.
+pub struct Bar {
+    pub bar: ProgressBar,
+    count: Count,
+}
+
+impl Bar {
+    /// A bar of `len` units of `count`, hidden when `quiet`.
+    pub fn new(len: u64, quiet: bool, what: &str, count: Count) -> Self {
+        Self {
+            bar: progress(len, quiet, what),
+            count,
+        }
+    }
+}
+
+impl stackplay::observe::Observer for Bar {
+    fn report(&self, report: &stackplay::observe::Report<'_>) {
+        use stackplay::observe::Report;
+        match (self.count, report) {
+            (Count::Attempts, Report::Attempt { .. }) => self.bar.inc(1),
+            (Count::Episodes, Report::Attempt { done: true, .. }) => self.bar.inc(1),
+            (Count::TrainSteps { reward_scale }, Report::TrainStep { info, .. }) => {
+                self.bar.set_position(info.step);
+                if info.step % 50 == 0 {
+                    self.bar.set_message(format!(
+                        "mean reward {:.1}",
+                        info.running_mean_reward / reward_scale
+                    ));
+                }
+            }
+            (Count::Epochs, Report::CnnEpoch { .. }) => self.bar.inc(1),
+            _ => {}
+        }
+    }
+}
+
+/// The rerun options every long command takes.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct RerunArgs {
+    /// Save a rerun recording of the run to this .rrd file (open it with `rerun FILE.rrd`).
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
+    /// Start the rerun viewer and stream to it (a warning if `rerun` is not on PATH).
+    #[arg(long)]
+    pub rerun_spawn: bool,
+    /// Stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL")]
+    pub rerun_connect: Option<String>,
+    /// Log the world's transforms every K-th physics step.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    pub rerun_every: u32,
+}
+
+impl RerunArgs {
+    /// The recorder these options ask for (`None` when recording is off); warnings (no
+    /// viewer on PATH, no viewer at the URL) are printed and the run goes on.
+    pub fn open(
+        &self,
+        application: &'static str,
+    ) -> anyhow::Result<Option<stackplay::recording::Recorder>> {
+        let options = stackplay::recording::RecorderOptions {
+            file: self.rerun.clone(),
+            spawn: self.rerun_spawn,
+            connect: self.rerun_connect.clone(),
+            every: self.rerun_every,
+            application,
+        };
+        let opened = stackplay::recording::Recorder::open(&options)?;
+        for w in &opened.warnings {
+            eprintln!("warning: {w}");
+        }
+        Ok(opened.recorder)
+    }
+}
+
+/// Flushes a recording and, for a file, puts it in place.
+pub fn finish_recording(recorder: Option<stackplay::recording::Recorder>) -> anyhow::Result<()> {
+    if let Some(r) = recorder {
+        for w in r.finish()? {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(())
+}

@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 
 use stackplay::analysis::cca::{CcaTable, cca_table};
 use stackplay::dataset::Dataset;
@@ -184,6 +183,8 @@ pub struct NoveltyArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub rerun: super::RerunArgs,
 }
 
 impl NoveltyArgs {
@@ -349,29 +350,32 @@ pub fn format_suite(results: &[ExperimentResult]) -> String {
 pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
     let ds = Dataset::load(&args.dataset)?;
     let specs = args.specs();
+    let recorder = args.rerun.open("stackplay novelty")?;
+    if let Some(r) = &recorder {
+        r.log_dataset(&ds);
+    }
+    let stop = stackplay::observe::StopSignal::ctrl_c()?;
     let total: u64 = specs.iter().map(|s| (s.reps * s.epochs) as u64).sum();
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        let b = ProgressBar::new(total);
-        if let Ok(style) =
-            ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} epochs, eta {eta}")
-        {
-            b.set_style(style.progress_chars("=> "));
-        }
-        b
-    };
+    let bar = super::Bar::new(total, args.quiet, "novelty", super::Count::Epochs);
+    let mut observers = stackplay::observe::Observers(vec![&bar, &stop]);
+    if let Some(r) = &recorder {
+        observers.0.push(r);
+    }
     let mut results = Vec::with_capacity(specs.len());
     for spec in &specs {
-        bar.set_message(format!("exp {}", spec.name));
-        let r = run_experiment(&ds, spec, &|_, _| bar.inc(1))
+        bar.bar.set_prefix(format!("exp {}", spec.name));
+        let r = run_experiment(&ds, spec, &observers)
             .with_context(|| format!("experiment {}", spec.name))?;
+        if let Some(rec) = &recorder {
+            rec.log_experiment(&r);
+        }
         if let Some(dir) = &args.out {
             write_outputs(&r, dir)?;
         }
         results.push(r);
     }
-    bar.finish_and_clear();
+    bar.bar.finish_and_clear();
+    super::finish_recording(recorder)?;
     if args.json {
         println!(
             "{}",

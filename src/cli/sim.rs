@@ -6,11 +6,13 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::dataset::io::records_to_csv;
-use stackplay::env::run_episodes;
+use stackplay::env::{EnvHooks, RunSpec, run_episodes};
+use stackplay::observe::Observers;
+use stackplay::recording::Context as RecContext;
 use stackplay::scene::Scene;
 use stackplay::sim::summary::RunSummary;
 
-use super::{progress, scene_path};
+use super::{Bar, Count, RerunArgs, scene_path};
 
 /// Scripted policies the `run` command offers.
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -51,6 +53,8 @@ pub struct RunArgs {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    #[command(flatten)]
+    rerun: RerunArgs,
 }
 
 fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
@@ -73,27 +77,39 @@ pub fn run(args: RunArgs) -> Result<()> {
         PolicyArg::Random => Scripted::Random,
     };
     let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
-    let bar = progress(
+    let recorder = args.rerun.open("stackplay run")?;
+    let hooks = recorder
+        .as_ref()
+        .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Run));
+    let bar = Bar::new(
         u64::from(args.episodes),
         args.quiet || args.json,
         &args.object,
+        Count::Episodes,
     );
+    let stop = stackplay::observe::StopSignal::ctrl_c()?;
+    let run = RunSpec {
+        scene: &scene,
+        theme: &theme,
+        seed: args.seed,
+        hooks: &hooks,
+    };
     let records = pool(args.threads)?.install(|| {
         run_episodes(
-            &scene,
-            &theme,
+            run,
             args.episodes,
-            args.seed,
             |s| ScriptedPolicy::new(kind, optimum, n, s),
-            || bar.inc(1),
+            &Observers(vec![&bar, &stop]),
         )
     })?;
-    bar.finish_and_clear();
+    drop(hooks);
+    bar.bar.finish_and_clear();
     if let Some(out) = &args.out {
         let bytes = records_to_csv(&records, true).into_bytes();
         stackplay::fsutil::write_file_atomic(out, &bytes)
             .with_context(|| format!("cannot write {}", out.display()))?;
     }
+    super::finish_recording(recorder)?;
     let summary = RunSummary::of(&theme.pred, &records);
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
@@ -169,12 +185,22 @@ pub struct BenchSimArgs {
     episodes: u32,
     #[arg(long)]
     json: bool,
+    /// Record every timed run (to measure what recording costs).
+    #[command(flatten)]
+    rerun: RerunArgs,
 }
 
 /// Measures attempts per second, headless, on one thread and on all, for each theme object.
 pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
-    let b = stackplay::sim::bench::bench_sim(&scene, args.episodes)?;
+    let recorder = args.rerun.open("stackplay bench sim")?;
+    let hooks = || {
+        recorder
+            .as_ref()
+            .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Run))
+    };
+    let b = stackplay::sim::bench::bench_sim(&scene, args.episodes, &hooks)?;
+    super::finish_recording(recorder)?;
     let (rows, all) = (&b.objects, b.threads_all);
     if args.json {
         println!("{}", serde_json::to_string(&b)?);

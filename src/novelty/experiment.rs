@@ -17,6 +17,7 @@ use super::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episo
 use super::ood::{OodModel, SCORE_NAMES};
 use crate::analysis::stats::{auroc, fpr_at_95_tpr, mean, wilson_ci95};
 use crate::dataset::{Dataset, DatasetError};
+use crate::observe::{Observer, Report};
 
 /// The paper's threshold T on D.
 pub const DEFAULT_THRESHOLD: f64 = 25.0;
@@ -282,6 +283,9 @@ pub enum NoveltyError {
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Threads(String),
+    /// The observer asked to stop; nothing was written.
+    #[error("stopped on request")]
+    Stopped,
     /// Writing an output file failed.
     #[error("{path}: {source}")]
     Io {
@@ -418,6 +422,43 @@ fn ood_map<S: Serializer>(c: &[(String, OodResult)], s: S) -> Result<S::Ok, S::E
 }
 
 /// Per-repetition outcome.
+/// One repetition's verdict on one object.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RepVerdict {
+    /// Object name.
+    pub object: String,
+    /// The known class its batch was most like.
+    pub most_similar: String,
+    /// Whether it was judged novel.
+    pub novel: bool,
+    /// D (NaN where undefined).
+    pub dissimilarity: f64,
+}
+
+/// What a finished repetition reports as it finishes: verdicts, dev-test results and the
+/// embeddings the novelty test used.
+#[derive(Debug, Clone)]
+pub struct RepReport<'a> {
+    /// Experiment name.
+    pub experiment: &'a str,
+    /// Repetition index.
+    pub rep: usize,
+    /// Repetitions in all.
+    pub reps: usize,
+    /// Object names in dataset order (the embedding rows index them).
+    pub objects: Vec<String>,
+    /// Known classes (the confusion matrix's order).
+    pub classes: Vec<String>,
+    /// Per object, in dataset order.
+    pub verdicts: Vec<RepVerdict>,
+    /// Dev-test accuracy of this repetition.
+    pub dev_accuracy: f64,
+    /// Dev-test confusion (rows: true class, columns: predicted).
+    pub confusion: &'a [Vec<usize>],
+    /// Embeddings of every object's test batch.
+    pub embeddings: &'a [EmbeddingRow],
+}
+
 struct RepOutcome {
     dev_correct: usize,
     dev_total: usize,
@@ -555,8 +596,11 @@ fn run_rep(
     spec: &ExperimentSpec,
     p: &Prepared,
     rep: usize,
-    on_epoch: &(dyn Fn(usize, usize) + Sync),
+    observer: &dyn Observer,
 ) -> Result<RepOutcome, NoveltyError> {
+    if observer.should_stop() {
+        return Err(NoveltyError::Stopped);
+    }
     let seed = crate::seeds::episode_seed(spec.seed, rep as u64);
     let classes = p.known_idx.len();
     let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
@@ -565,7 +609,15 @@ fn run_rep(
         &p.labels,
         &spec.protocol.train_config(spec.epochs),
         seed,
-        |e, _| on_epoch(rep, e),
+        |epoch, loss| {
+            observer.report(&Report::CnnEpoch {
+                experiment: &spec.name,
+                rep,
+                epoch,
+                epochs: spec.epochs,
+                loss,
+            })
+        },
     )?;
     // dev-test
     let dev_pred = cnn.predict(&p.dev)?;
@@ -647,26 +699,65 @@ fn run_rep(
         .map(|k| (auroc(&pos[k], &neg[k]), fpr_at_95_tpr(&pos[k], &neg[k])))
         .collect();
     let mut embeddings = Vec::new();
-    if spec.keep_embeddings {
-        for o in 0..ds.objects.len() {
-            for (i, v) in test_emb(o).chunks(HIDDEN).enumerate() {
-                embeddings.push(EmbeddingRow {
-                    repetition: rep,
-                    object: o,
-                    episode: p.encoded[o].episodes[i],
-                    values: v.to_vec(),
-                });
-            }
+    for o in 0..ds.objects.len() {
+        for (i, v) in test_emb(o).chunks(HIDDEN).enumerate() {
+            embeddings.push(EmbeddingRow {
+                repetition: rep,
+                object: o,
+                episode: p.encoded[o].episodes[i],
+                values: v.to_vec(),
+            });
         }
     }
-    Ok(RepOutcome {
+    let mut outcome = RepOutcome {
         dev_correct,
         dev_total: dev_pred.len(),
         confusion,
         judgements,
         ood,
         embeddings,
-    })
+    };
+    observer.report(&Report::NoveltyRep(&rep_report(ds, spec, p, rep, &outcome)));
+    if !spec.keep_embeddings {
+        outcome.embeddings.clear();
+    }
+    Ok(outcome)
+}
+
+fn rep_report<'a>(
+    ds: &Dataset,
+    spec: &'a ExperimentSpec,
+    p: &Prepared,
+    rep: usize,
+    r: &'a RepOutcome,
+) -> RepReport<'a> {
+    let classes: Vec<String> = p
+        .known_idx
+        .iter()
+        .map(|&i| ds.objects[i].name.clone())
+        .collect();
+    let verdicts = ds
+        .objects
+        .iter()
+        .zip(&r.judgements)
+        .map(|(o, (s, j))| RepVerdict {
+            object: o.name.clone(),
+            most_similar: classes[*s as usize].clone(),
+            novel: j.novel,
+            dissimilarity: j.dissimilarity,
+        })
+        .collect();
+    RepReport {
+        experiment: &spec.name,
+        rep,
+        reps: spec.reps,
+        objects: ds.objects.iter().map(|o| o.name.clone()).collect(),
+        classes,
+        verdicts,
+        dev_accuracy: r.dev_correct as f64 / r.dev_total.max(1) as f64,
+        confusion: &r.confusion,
+        embeddings: &r.embeddings,
+    }
 }
 
 fn mean_some(xs: impl Iterator<Item = Option<f64>>) -> Option<f64> {
@@ -674,18 +765,18 @@ fn mean_some(xs: impl Iterator<Item = Option<f64>>) -> Option<f64> {
     (!v.is_empty()).then(|| mean(&v))
 }
 
-/// Runs one experiment; `on_epoch(repetition, epoch)` is called after every training epoch
-/// (from the worker threads).
+/// Runs one experiment, reporting every CNN epoch and every finished repetition to
+/// `observer` (from the worker threads); a stop request ends it with [`NoveltyError::Stopped`].
 pub fn run_experiment(
     ds: &Dataset,
     spec: &ExperimentSpec,
-    on_epoch: &(dyn Fn(usize, usize) + Sync),
+    observer: &dyn Observer,
 ) -> Result<ExperimentResult, NoveltyError> {
     let p = prepare(ds, spec)?;
     let outcomes: Vec<RepOutcome> = super::cnn::with_threads(spec.threads, || {
         (0..spec.reps)
             .into_par_iter()
-            .map(|rep| run_rep(ds, spec, &p, rep, on_epoch))
+            .map(|rep| run_rep(ds, spec, &p, rep, observer))
             .collect::<Result<Vec<_>, _>>()
     })
     .map_err(|e| NoveltyError::Threads(e.to_string()))??;

@@ -6,7 +6,8 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::agents::scripted::{Scripted, ScriptedPolicy};
-use crate::env::{EnvError, StackEnv, run_episodes};
+use crate::env::{EnvError, EnvHooks, RunSpec, StackEnv, run_episodes};
+use crate::observe::Silent;
 use crate::scene::Scene;
 
 /// Throughput for one object.
@@ -30,14 +31,20 @@ pub struct SimBench {
 
 /// Measures each theme of `scene` with the centred policy (sigma 5): `episodes` episodes on
 /// one thread, then `episodes` per thread with the batch runner.
-pub fn bench_sim(scene: &Scene, episodes: u32) -> Result<SimBench, EnvError> {
+///
+/// `hooks()` gives the hooks of each timed run (a recorder, to measure what recording costs).
+pub fn bench_sim(
+    scene: &Scene,
+    episodes: u32,
+    hooks: &dyn Fn() -> EnvHooks,
+) -> Result<SimBench, EnvError> {
     let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
     let kind = Scripted::Centred { sigma: 5.0 };
     let all = rayon::current_num_threads();
     let mut objects = BTreeMap::new();
     for name in &scene.file.themes {
         let theme = scene.theme(name)?.clone();
-        let mut env = StackEnv::new(scene, &theme);
+        let mut env = StackEnv::with_hooks(scene, &theme, &hooks(), 0);
         let start = Instant::now();
         let mut rows = Vec::new();
         for ep in 0..episodes {
@@ -48,7 +55,7 @@ pub fn bench_sim(scene: &Scene, episodes: u32) -> Result<SimBench, EnvError> {
                 &mut policy,
                 &mut rows,
                 usize::MAX,
-                &|| {},
+                &Silent,
             )?;
         }
         let attempts = rows.len();
@@ -56,13 +63,17 @@ pub fn bench_sim(scene: &Scene, episodes: u32) -> Result<SimBench, EnvError> {
         let physics_steps_per_attempt = env.physics_steps as f64 / attempts.max(1) as f64;
         let start = Instant::now();
         let episodes_all = episodes.saturating_mul(u32::try_from(all).unwrap_or(u32::MAX));
-        let rows = run_episodes(
+        let run = RunSpec {
             scene,
-            &theme,
+            theme: &theme,
+            seed: 0,
+            hooks: &hooks(),
+        };
+        let rows = run_episodes(
+            run,
             episodes_all,
-            0,
             |s| ScriptedPolicy::new(kind, optimum, n, s),
-            || {},
+            &Silent,
         )?;
         let attempts_per_s_all = rows.len() as f64 / start.elapsed().as_secs_f64();
         objects.insert(

@@ -97,6 +97,31 @@ pub fn jitter_direction(rotat_sym: &[Axis], rot: Quat, random_angle: f32) -> Vec
     Vec3::new(random_angle.cos(), 0.0, random_angle.sin())
 }
 
+/// A triangle mesh of the shape's collider (object frame, metres): vertices and
+/// counter-clockwise triangles, for drawing any shape the same way physics sees it.
+pub fn trimesh(shape: &Shape) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    const SUBDIV: u32 = 32;
+    let collider = super::collider(shape);
+    let raw = &collider.raw;
+    let (vertices, triangles) = if let Some(s) = raw.as_cuboid() {
+        s.to_trimesh()
+    } else if let Some(s) = raw.as_ball() {
+        s.to_trimesh(SUBDIV / 2, SUBDIV)
+    } else if let Some(s) = raw.as_capsule() {
+        s.to_trimesh(SUBDIV / 2, SUBDIV)
+    } else if let Some(s) = raw.as_cylinder() {
+        s.to_trimesh(SUBDIV)
+    } else if let Some(s) = raw.as_cone() {
+        s.to_trimesh(SUBDIV)
+    } else if let Some(s) = raw.as_convex_polyhedron() {
+        s.to_trimesh()
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let vertices = vertices.iter().map(|v| [v.x, v.y, v.z]).collect();
+    (vertices, triangles)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,12 +5,19 @@
 //! lowest point just on the destination's top (or on the ground beside it on a miss),
 //! released with a jitter impulse, simulated until it rests, has lain on the ground for a
 //! while, or the settle limit passes, then judged.
+//!
+//! The physics step and the cycle run in their own schedule, [`SimStep`], which the driver
+//! runs: as often as it needs headless, k times a frame, once a frame, or not at all in a
+//! window. What happens is published as messages ([`events`]).
 
 pub mod bench;
+pub mod drive;
+pub mod events;
 pub mod geometry;
 pub mod rules;
 pub mod summary;
 
+use bevy::ecs::schedule::{ScheduleLabel, SingleThreadedExecutor};
 use bevy::prelude::*;
 use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
@@ -20,7 +27,33 @@ use rand_chacha::ChaCha8Rng;
 use crate::dataset::record::EpisodeRecord;
 use crate::objects::{ObjectDef, Shape};
 use crate::scene::{CogAt, Scene, SceneFile, StartRotation};
+pub use events::{AttemptFinished, EpisodeStarted, Released};
 pub use rules::{Outcome, reward};
+
+/// The schedule of one physics step and the attempt cycle around it.
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct SimStep;
+
+/// Physics steps run in this App so far, and the step length: simulated time, never the wall clock.
+#[derive(Resource, Debug, Clone, Copy, PartialEq, Default)]
+pub struct SimClock {
+    /// Steps run.
+    pub steps: u64,
+    /// Seconds per step.
+    pub dt: f32,
+}
+
+impl SimClock {
+    /// Simulated seconds so far.
+    pub fn seconds(&self) -> f64 {
+        self.steps as f64 * f64::from(self.dt)
+    }
+}
+
+/// An action the cycle refuses: outside [0, n]^2 or not finite.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("action ({0}, {1}) is outside [0, {2}]^2 or not finite")]
+pub struct BadAction(pub f32, pub f32, pub f32);
 
 /// Everything the plugin needs from a scene, with the theme object chosen.
 #[derive(Resource, Debug, Clone)]
@@ -96,7 +129,7 @@ struct InFlight {
 }
 
 /// A finished attempt: its record, outcome and the observation after it.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttemptResult {
     pub record: EpisodeRecord,
     pub outcome: Outcome,
@@ -104,6 +137,8 @@ pub struct AttemptResult {
     pub done: bool,
     /// Physics steps the attempt took.
     pub steps: u32,
+    /// 1-based attempt in its episode.
+    pub attempt: u32,
 }
 
 /// The attempt state machine, driven by whoever supplies actions (an agent, a person, a test).
@@ -116,12 +151,14 @@ pub struct AttemptCycle {
     rng: ChaCha8Rng,
     episode_request: Option<(u32, u64)>,
     pending: Option<[f32; 2]>,
-    finished: Option<AttemptResult>,
     flight: InFlight,
+    /// The action-space bound n.
+    bound: f32,
 }
 
-impl Default for AttemptCycle {
-    fn default() -> Self {
+impl AttemptCycle {
+    /// A cycle with no episode yet, for actions in [0, `bound`]^2.
+    pub fn new(bound: f32) -> Self {
         Self {
             phase: Phase::NoEpisode,
             episode: 0,
@@ -130,28 +167,44 @@ impl Default for AttemptCycle {
             rng: ChaCha8Rng::seed_from_u64(0),
             episode_request: None,
             pending: None,
-            finished: None,
             flight: InFlight::default(),
+            bound,
         }
     }
-}
 
-impl AttemptCycle {
     /// Asks for a fresh episode numbered `episode`, its random choices drawn from `seed`.
     pub fn request_episode(&mut self, episode: u32, seed: u64) {
         self.episode_request = Some((episode, seed));
-        self.finished = None;
         self.pending = None;
     }
 
-    /// Queues the next action; it is taken when the cycle is `Ready`.
-    pub fn submit_action(&mut self, action: [f32; 2]) {
+    /// Queues the next action (taken when the cycle is `Ready`); refuses one outside
+    /// [0, n]^2 or not finite, whoever sent it (an agent, a click, a script).
+    pub fn submit_action(&mut self, action: [f32; 2]) -> Result<(), BadAction> {
+        self.check_action(action)?;
         self.pending = Some(action);
+        Ok(())
     }
 
-    /// Takes the result of the last finished attempt, if there is one.
-    pub fn take_finished(&mut self) -> Option<AttemptResult> {
-        self.finished.take()
+    /// Whether `action` is one the cycle takes: finite and in [0, n]^2.
+    pub fn check_action(&self, action: [f32; 2]) -> Result<(), BadAction> {
+        let [x, z] = action;
+        let inside = |v: f32| v.is_finite() && (0.0..=self.bound).contains(&v);
+        if inside(x) && inside(z) {
+            Ok(())
+        } else {
+            Err(BadAction(x, z, self.bound))
+        }
+    }
+
+    /// Whether an action is queued and not yet taken.
+    pub fn has_pending(&self) -> bool {
+        self.pending.is_some()
+    }
+
+    /// The action-space bound n.
+    pub fn bound(&self) -> f32 {
+        self.bound
     }
 
     /// The current phase.
@@ -170,17 +223,20 @@ impl AttemptCycle {
     }
 }
 
-/// System sets of the attempt cycle, in the order they run within `Update`.
+/// System sets of [`SimStep`], in the order they run: the cycle, then rapier's physics
+/// step, then `Observe` (recorders and mirrors that see every step).
 #[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
 pub enum CycleSet {
     Spawn,
     Judge,
     Act,
+    Observe,
 }
 
 /// The stacking world: ground, destination, theme, physics at a fixed step, the attempt cycle.
 ///
-/// One physics step runs per `App::update`; no wall-clock time is read anywhere.
+/// One run of [`SimStep`] is one physics step; the driver decides how often it runs
+/// (see [`drive`]). No wall-clock time is read anywhere.
 pub struct StackingPlugin {
     pub settings: SimSettings,
 }
@@ -197,28 +253,46 @@ impl Plugin for StackingPlugin {
         };
         let mut rapier_configuration = RapierConfiguration::new(physics.length_unit);
         rapier_configuration.gravity = Vec3::new(0.0, physics.gravity, 0.0);
-        app.insert_resource(
-            RapierContextInitialization::InitializeDefaultRapierContext {
-                integration_parameters,
-                rapier_configuration,
-            },
-        )
-        .add_plugins(RapierPhysicsPlugin::<NoUserData>::default())
-        .insert_resource(TimestepMode::Fixed {
-            dt: physics.dt,
-            substeps: 1,
-        })
-        .insert_resource(s.clone())
-        .init_resource::<AttemptCycle>()
-        .configure_sets(
-            Update,
-            (CycleSet::Spawn, CycleSet::Judge, CycleSet::Act).chain(),
-        )
-        .add_systems(Startup, spawn_static_world)
-        .add_systems(Update, spawn_episode.in_set(CycleSet::Spawn))
-        .add_systems(Update, judge_attempt.in_set(CycleSet::Judge))
-        .add_systems(Update, start_attempt.in_set(CycleSet::Act));
+        let mut schedule = Schedule::new(SimStep);
+        schedule.set_executor(SingleThreadedExecutor::new());
+        app.add_schedule(schedule)
+            .insert_resource(
+                RapierContextInitialization::InitializeDefaultRapierContext {
+                    integration_parameters,
+                    rapier_configuration,
+                },
+            )
+            .add_plugins(RapierPhysicsPlugin::<NoUserData>::default().in_schedule(SimStep))
+            .insert_resource(TimestepMode::Fixed {
+                dt: physics.dt,
+                substeps: 1,
+            })
+            .insert_resource(s.clone())
+            .insert_resource(AttemptCycle::new(s.scene.action.n))
+            .insert_resource(SimClock {
+                steps: 0,
+                dt: physics.dt,
+            })
+            .add_message::<EpisodeStarted>()
+            .add_message::<Released>()
+            .add_message::<AttemptFinished>()
+            .configure_sets(
+                SimStep,
+                (CycleSet::Spawn, CycleSet::Judge, CycleSet::Act)
+                    .chain()
+                    .before(PhysicsSet::SyncBackend),
+            )
+            .configure_sets(SimStep, CycleSet::Observe.after(PhysicsSet::Writeback))
+            .add_systems(Startup, spawn_static_world)
+            .add_systems(SimStep, spawn_episode.in_set(CycleSet::Spawn))
+            .add_systems(SimStep, judge_attempt.in_set(CycleSet::Judge))
+            .add_systems(SimStep, start_attempt.in_set(CycleSet::Act))
+            .add_systems(SimStep, tick_clock.after(PhysicsSet::StepSimulation));
     }
+}
+
+fn tick_clock(mut clock: ResMut<SimClock>) {
+    clock.steps += 1;
 }
 
 /// The rapier collider of an object's shape.
@@ -306,6 +380,7 @@ fn spawn_episode(
     mut cycle: ResMut<AttemptCycle>,
     settings: Res<SimSettings>,
     themes: Query<Entity, With<Theme>>,
+    mut started: MessageWriter<EpisodeStarted>,
 ) {
     let Some((episode, seed)) = cycle.episode_request.take() else {
         return;
@@ -333,12 +408,18 @@ fn spawn_episode(
     cycle.attempt = 0;
     cycle.cum_reward = 0.0;
     cycle.phase = Phase::Ready;
+    started.write(EpisodeStarted {
+        object: settings.theme.pred.clone(),
+        episode,
+        seed,
+    });
 }
 
 fn start_attempt(
     mut cycle: ResMut<AttemptCycle>,
     settings: Res<SimSettings>,
     mut theme: Query<(&mut Transform, &mut Velocity, &mut ExternalImpulse), With<Theme>>,
+    mut released: MessageWriter<Released>,
 ) {
     if cycle.phase != Phase::Ready {
         return;
@@ -384,6 +465,14 @@ fn start_attempt(
         ..default()
     };
     cycle.phase = Phase::Settling;
+    released.write(Released {
+        episode: cycle.episode,
+        attempt: cycle.attempt + 1,
+        action,
+        target: Vec3::new(off_x, surface, off_z),
+        release: *transform,
+        jitter,
+    });
 }
 
 fn in_contact(ctx: &RapierContext, a: Entity, b: Entity) -> bool {
@@ -401,6 +490,7 @@ fn v3(v: Vec3) -> [f64; 3] {
 }
 
 fn judge_attempt(
+    mut finished: MessageWriter<AttemptFinished>,
     mut cycle: ResMut<AttemptCycle>,
     settings: Res<SimSettings>,
     context: ReadRapierContext,
@@ -488,11 +578,12 @@ fn judge_attempt(
     } else {
         Phase::Ready
     };
-    cycle.finished = Some(AttemptResult {
+    finished.write(AttemptFinished(AttemptResult {
         record,
         outcome,
         obs,
         done,
         steps: flight.steps,
-    });
+        attempt,
+    }));
 }

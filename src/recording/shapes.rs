@@ -1,0 +1,167 @@
+//! Objects, poses, tensors and embeddings as rerun archetypes.
+
+use bevy::prelude::{Quat, Transform, Vec3};
+use rerun::RecordingStream;
+
+use crate::novelty::experiment::RepReport;
+use crate::objects::{ObjectDef, Shape};
+use crate::sim::Released;
+
+fn rgba(c: [f32; 3]) -> rerun::Rgba32 {
+    let u = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    rerun::Rgba32::from_rgb(u(c[0]), u(c[1]), u(c[2]))
+}
+
+fn v3(v: Vec3) -> [f32; 3] {
+    [v.x, v.y, v.z]
+}
+
+fn quat(q: Quat) -> rerun::Quaternion {
+    rerun::Quaternion::from_xyzw([q.x, q.y, q.z, q.w])
+}
+
+/// A pose as a rerun transform.
+pub(super) fn transform(t: &Transform) -> rerun::Transform3D {
+    rerun::Transform3D::from_translation_rotation(v3(t.translation), quat(t.rotation))
+}
+
+/// Logs an object's shape at `path` (in its own frame) in its colour: boxes, ellipsoids and
+/// capsules as rerun's primitives, everything else as a triangle mesh of its collider.
+fn log_shape(rec: &RecordingStream, path: &str, def: &ObjectDef) {
+    let colour = rgba(def.colour);
+    let _ = match &def.shape {
+        Shape::Cuboid { size } => rec.log(
+            path,
+            &rerun::Boxes3D::from_half_sizes([[size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]])
+                .with_colors([colour])
+                .with_fill_mode(rerun::FillMode::Solid),
+        ),
+        Shape::Ball { diameter } => rec.log(
+            path,
+            &rerun::Ellipsoids3D::from_half_sizes([[diameter / 2.0; 3]])
+                .with_colors([colour])
+                .with_fill_mode(rerun::FillMode::Solid),
+        ),
+        Shape::Capsule { diameter, length } => {
+            // rerun's capsule runs from its origin along +Z; ours is centred along Y.
+            let body = length - diameter;
+            let z_to_y = Quat::from_rotation_arc(Vec3::Z, Vec3::Y);
+            rec.log(
+                path,
+                &rerun::Capsules3D::from_lengths_and_radii([body], [diameter / 2.0])
+                    .with_translations([[0.0, -body / 2.0, 0.0]])
+                    .with_quaternions([quat(z_to_y)])
+                    .with_colors([colour])
+                    .with_fill_mode(rerun::FillMode::Solid),
+            )
+        }
+        Shape::Cylinder { .. } | Shape::Cone { .. } | Shape::ConvexHull { .. } => {
+            let (vertices, triangles) = crate::sim::geometry::trimesh(&def.shape);
+            rec.log(
+                path,
+                &rerun::Mesh3D::new(vertices)
+                    .with_triangle_indices(triangles)
+                    .with_albedo_factor(colour),
+            )
+        }
+    };
+}
+
+/// Logs the ground, the destination (with its pose) and the theme's shape.
+pub(super) fn log_world(
+    rec: &RecordingStream,
+    destination: &ObjectDef,
+    theme: &ObjectDef,
+    destination_pose: &Transform,
+) {
+    let _ = rec.log(
+        "world/ground",
+        &rerun::Boxes3D::from_centers_and_half_sizes([[0.0, -0.005, 0.0]], [[1.0, 0.005, 1.0]])
+            .with_colors([rerun::Rgba32::from_rgb(150, 150, 140)])
+            .with_fill_mode(rerun::FillMode::Solid),
+    );
+    let _ = rec.log("world/destination", &transform(destination_pose));
+    log_shape(rec, "world/destination", destination);
+    log_shape(rec, "world/theme", theme);
+}
+
+/// Logs where an action aimed and the jitter impulse at release.
+pub(super) fn log_release(rec: &RecordingStream, r: &Released) {
+    let _ = rec.log(
+        "world/target",
+        &rerun::Points3D::new([v3(r.target)])
+            .with_radii([0.006])
+            .with_colors([rerun::Rgba32::from_rgb(255, 220, 0)])
+            .with_labels([format!("({:.0}, {:.0})", r.action[0], r.action[1])]),
+    );
+    // Impulses are tiny (N s): drawn 5 cm long in their direction, labelled with their size.
+    let j = r.jitter;
+    let len = j.length();
+    let arrow = if len > 0.0 {
+        j / len * 0.05
+    } else {
+        Vec3::ZERO
+    };
+    let _ = rec.log(
+        "world/jitter",
+        &rerun::Arrows3D::from_vectors([v3(arrow)])
+            .with_origins([v3(r.release.translation)])
+            .with_colors([rerun::Rgba32::from_rgb(255, 60, 200)])
+            .with_labels([format!("jitter {len:.2e} N s")]),
+    );
+    let _ = rec.log("world/theme", &transform(&r.release));
+}
+
+/// A 2-D tensor with named dimensions.
+pub(super) fn tensor(shape: Vec<u64>, values: Vec<f32>, dims: [&str; 2]) -> rerun::Tensor {
+    let data = rerun::TensorData::new(shape, rerun::TensorBuffer::F32(values.into()));
+    rerun::Tensor::new(data).with_dim_names(dims)
+}
+
+/// A colour per class index, distinct for the first ten.
+fn palette(i: usize) -> rerun::Rgba32 {
+    const C: [[u8; 3]; 10] = [
+        [230, 85, 13],
+        [49, 130, 189],
+        [49, 163, 84],
+        [117, 107, 177],
+        [222, 45, 38],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+    ];
+    let [r, g, b] = C[i % C.len()];
+    rerun::Rgba32::from_rgb(r, g, b)
+}
+
+/// Class ids (dataset object index), labels and colours of a dataset's objects.
+pub(super) fn annotations(names: &[String]) -> rerun::AnnotationContext {
+    rerun::AnnotationContext::new(
+        names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| rerun::ClassDescription::from((i as u16, n.as_str(), palette(i)))),
+    )
+}
+
+/// A repetition's embeddings (3 PCA components) as points, coloured and labelled by class:
+/// known classes large, candidates small.
+pub(super) fn embedding_points(r: &RepReport<'_>, xyz: &[f32]) -> rerun::Points3D {
+    let positions: Vec<[f32; 3]> = xyz.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    let known = |o: usize| r.classes.contains(&r.objects[o]);
+    rerun::Points3D::new(positions)
+        .with_class_ids(r.embeddings.iter().map(|e| e.object as u16))
+        .with_radii(
+            r.embeddings
+                .iter()
+                .map(|e| if known(e.object) { 0.08 } else { 0.04 }),
+        )
+        .with_labels(
+            r.embeddings
+                .iter()
+                .map(|e| format!("{} ep {}", r.objects[e.object], e.episode)),
+        )
+        .with_show_labels(false)
+}

@@ -1,0 +1,238 @@
+//! The seams every driver builds on: the schedule change left headless results byte for
+//! byte as they were, a stop through the observer checkpoints a training that resumes to
+//! the same weights, and TD3 leaves process-wide matmul settings alone.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use sha2::{Digest, Sha256};
+use stackplay::agents::stacking::{TrainJob, TrainOutcome, TrainPlan, train_preset};
+use stackplay::agents::td3::Algorithm;
+use stackplay::env::EnvHooks;
+use stackplay::observe::{Observer, Report, Silent, StopSignal};
+use stackplay::scene::Scene;
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("stackplay-seams-{}-{name}", std::process::id()))
+}
+
+fn stackplay(args: &[&str]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_stackplay"))
+        .args(args)
+        .arg("--quiet")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run stackplay");
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn sha256(path: &Path) -> String {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    format!("{:x}", Sha256::digest(bytes))
+}
+
+/// sha256 of the files the commands below wrote before physics moved into its own schedule
+/// (taken with the build of commit 55ec2a1).
+const FIXTURE: [(&str, &str); 16] = [
+    (
+        "run-capsule.csv",
+        "1335220c3d59585394c3b65dc467fc690f58d210b115abf0acd72b75079a3c7f",
+    ),
+    (
+        "run-cube.csv",
+        "da62529e038ae4a52f6bb115608b855361220bff382344f38f12729586cac522",
+    ),
+    (
+        "run-cylinder.csv",
+        "91f5b1cfef5c0c8d6d25226464921fe21bf7755730a6022df5b886962cd90df1",
+    ),
+    (
+        "run-small_cube.csv",
+        "0c06261be29756172d4f465fda1d5ca46e67ff3f16a7931275ebe12e51044888",
+    ),
+    (
+        "run-sphere.csv",
+        "eac0651a36dfd86568a9908184143403e2a055312cfdb684686ffb61ce84bd0f",
+    ),
+    (
+        "rand-capsule.csv",
+        "126859968af405c3da515259a7a971a32012b8b3e08e9a0f57863f3172a47dd0",
+    ),
+    (
+        "rand-cube.csv",
+        "3f39a0155cb7834be98654b1e2ed54bbe437c0e2f40a0de1a1e73732e848008c",
+    ),
+    (
+        "rand-cylinder.csv",
+        "6008c1a6c2785086960e7816b7a090315124ca7afab4c517bbe9bf26ddb9f6ab",
+    ),
+    (
+        "rand-small_cube.csv",
+        "9f3d38a3a55dbc0a1f80cd74969a58b69ae8f7a413939a37db6b751335ce2b02",
+    ),
+    (
+        "rand-sphere.csv",
+        "d05fcf505115a9f3d64cdb9bd56a3b8d6d3a9b7a03997259381060570b866678",
+    ),
+    (
+        "pol/weights.safetensors",
+        "b79edc7a4c5a299440b516e413c32cdc6c4b2b019c497042f7e6fd1799326e82",
+    ),
+    (
+        "eval/capsule.csv",
+        "939469b971eae106882687c1483896d1dd8c542e156ed8bab893b7da326ab21d",
+    ),
+    (
+        "eval/cube.csv",
+        "b0c00bd9d9aa5868d9f2e866de8dc54ab53a979f6fe0fb45f8e5100631cb11cf",
+    ),
+    (
+        "eval/cylinder.csv",
+        "a00844660bc30e9e1e7b0c3a1b0c7716662a9c5011ccc92366fd403cb216dfba",
+    ),
+    (
+        "eval/small_cube.csv",
+        "dcc899e5662d7db73943276fb71749b3a8514b29d12c27c680db79fcdeedc9e6",
+    ),
+    (
+        "eval/sphere.csv",
+        "87981f515baeee0ae5c318b739c4710bed46e54524cc8eb27d622651eecd58cd",
+    ),
+];
+
+#[test]
+fn headless_results_are_byte_for_byte_those_before_the_schedule_change() {
+    let dir = tmp("fixture");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let at = |f: &str| dir.join(f).to_str().expect("utf8").to_owned();
+    for o in ["cube", "sphere", "cylinder", "capsule", "small_cube"] {
+        let run = at(&format!("run-{o}.csv"));
+        stackplay(&[
+            "run",
+            "--object",
+            o,
+            "--episodes",
+            "40",
+            "--seed",
+            "7",
+            "--out",
+            &run,
+        ]);
+        let rand = at(&format!("rand-{o}.csv"));
+        stackplay(&[
+            "run",
+            "--object",
+            o,
+            "--policy",
+            "random",
+            "--episodes",
+            "20",
+            "--seed",
+            "3",
+            "--out",
+            &rand,
+        ]);
+    }
+    let pol = at("pol");
+    stackplay(&[
+        "train", "--preset", "accurate", "--steps", "300", "--seed", "0", "--out", &pol,
+    ]);
+    let eval = at("eval");
+    stackplay(&[
+        "eval", "--policy", &pol, "--steps", "100", "--seed", "0", "--out", &eval,
+    ]);
+    let changed: Vec<&str> = FIXTURE
+        .iter()
+        .filter(|(f, sum)| sha256(&dir.join(f)) != *sum)
+        .map(|(f, _)| *f)
+        .collect();
+    assert!(changed.is_empty(), "these outputs changed: {changed:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Asks to stop once `after` training steps were reported (as a Stop button would).
+struct StopAfter {
+    after: u64,
+    seen: AtomicU64,
+    signal: StopSignal,
+}
+
+impl Observer for StopAfter {
+    fn report(&self, report: &Report<'_>) {
+        if let Report::TrainStep { .. } = report
+            && self.seen.fetch_add(1, Ordering::SeqCst) + 1 >= self.after
+        {
+            self.signal.raise();
+        }
+    }
+
+    fn should_stop(&self) -> bool {
+        self.signal.is_raised()
+    }
+}
+
+fn paper() -> Scene {
+    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron")).expect("scene")
+}
+
+#[test]
+fn a_stop_request_checkpoints_and_resume_reaches_the_same_weights() {
+    let scene = paper();
+    let plan = TrainPlan::new(&scene, "accurate", Algorithm::Td3, Some(400)).expect("plan");
+    let hooks = EnvHooks::none();
+    let (whole, parts) = (tmp("whole"), tmp("parts"));
+    let job = |out, resume| TrainJob {
+        scene: &scene,
+        plan: &plan,
+        seed: 5,
+        out,
+        resume,
+        hooks: &hooks,
+    };
+    let stop = StopAfter {
+        after: 170,
+        seen: AtomicU64::new(0),
+        signal: StopSignal::new(),
+    };
+    match train_preset(job(parts.as_path(), false), &stop).expect("first part") {
+        TrainOutcome::Stopped { step, .. } => assert_eq!(step, 170),
+        TrainOutcome::Finished(_) => panic!("the stop request was ignored"),
+    }
+    let resumed = train_preset(job(parts.as_path(), true), &Silent).expect("resume");
+    assert!(matches!(resumed, TrainOutcome::Finished(_)));
+    assert!(matches!(
+        train_preset(job(whole.as_path(), false), &Silent).expect("whole"),
+        TrainOutcome::Finished(_)
+    ));
+    let w = |d: &Path| std::fs::read(d.join("weights.safetensors")).expect("weights");
+    assert!(
+        w(&whole) == w(&parts),
+        "interrupted + resumed weights differ"
+    );
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&parts);
+}
+
+#[test]
+fn td3_leaves_the_process_wide_matmul_settings_as_they_were() {
+    let before = gemm::get_threading_threshold();
+    let scene = paper();
+    let plan = TrainPlan::new(&scene, "accurate", Algorithm::Td3, Some(150)).expect("plan");
+    let mut env = stackplay::agents::stacking::StackTask::new(&scene, &plan.theme);
+    let trainer = stackplay::agents::train(&mut env, &plan.config, 150, 0, |_| {}).expect("train");
+    assert!(
+        trainer.agent().n_updates() > 0,
+        "the learner made gradient updates"
+    );
+    assert_eq!(
+        gemm::get_threading_threshold(),
+        before,
+        "TD3 changed gemm's threading for the whole process"
+    );
+}
