@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 /// largest-magnitude loading is positive, so the same data gives the same picture. With
 /// fewer than two rows, or `k` larger than `dim`, missing components are zero.
 pub fn project(data: &[f32], dim: usize, k: usize) -> Vec<f32> {
-    let n = if dim == 0 { 0 } else { data.len() / dim };
+    let n = data.len().checked_div(dim).unwrap_or(0);
     let mut out = vec![0.0f32; n * k];
     if n < 2 || k == 0 {
         return out;

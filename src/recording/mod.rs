@@ -6,6 +6,7 @@
 
 pub mod blueprint;
 pub mod capture;
+mod columns;
 pub mod sequencer;
 mod shapes;
 mod world;
@@ -210,9 +211,69 @@ fn sinks(
                     example: EXAMPLE_URL,
                     reason: e.to_string(),
                 })?;
-        sinks.push(Box::new(rerun::sink::GrpcSink::new(uri)));
+        sinks.push(Box::new(TolerantGrpc {
+            inner: rerun::sink::GrpcSink::new(uri),
+            url,
+            queued: std::sync::atomic::AtomicUsize::new(0),
+        }));
     }
     Ok(sinks)
+}
+
+/// How long a viewer may take to accept the connection before its messages are dropped.
+const CONNECT_GRACE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Messages held for a viewer that has not connected yet (rerun's queue holds 100, then blocks).
+const CONNECT_BACKLOG: usize = 64;
+
+/// The longest a flush waits for a viewer.
+const VIEWER_FLUSH: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// A gRPC sink that holds only a bounded backlog while its viewer is connecting and stops
+/// sending once the viewer is gone (or never came), so that a long run neither fills
+/// rerun's queue nor hangs at the end waiting for a viewer.
+struct TolerantGrpc {
+    inner: rerun::sink::GrpcSink,
+    url: String,
+    queued: std::sync::atomic::AtomicUsize,
+}
+
+impl TolerantGrpc {
+    fn usable(&self) -> bool {
+        use rerun::sink::GrpcSinkConnectionState as State;
+        use std::sync::atomic::Ordering;
+        match self.inner.status() {
+            State::Connected => true,
+            State::Connecting { started } => {
+                started.elapsed() < CONNECT_GRACE
+                    && self.queued.fetch_add(1, Ordering::SeqCst) < CONNECT_BACKLOG
+            }
+            State::Disconnected(_) => false,
+        }
+    }
+}
+
+impl rerun::sink::LogSink for TolerantGrpc {
+    fn send(&self, msg: rerun::log::LogMsg) {
+        if self.usable() {
+            self.inner.send(msg);
+        }
+    }
+
+    fn flush_blocking(
+        &self,
+        timeout: std::time::Duration,
+    ) -> Result<(), rerun::sink::SinkFlushError> {
+        use rerun::sink::GrpcSinkConnectionState as State;
+        if matches!(self.inner.status(), State::Connected) {
+            self.inner.flush_blocking(timeout.min(VIEWER_FLUSH))
+        } else {
+            Err(rerun::sink::SinkFlushError::failed(format!(
+                "the viewer at {} is not connected; what it missed is not in it",
+                self.url
+            )))
+        }
+    }
 }
 
 impl Recorder {
@@ -311,7 +372,10 @@ impl Recorder {
     pub fn finish(self) -> Result<Vec<String>, RecordingError> {
         let inner = &self.inner;
         let mut warnings = Vec::new();
-        if let Err(e) = inner.rec.flush_blocking() {
+        if let Err(e) = inner
+            .rec
+            .flush_with_timeout(std::time::Duration::from_secs(120))
+        {
             warnings.push(format!("rerun: not everything was sent: {e}"));
         }
         if let Some(f) = &inner.file {

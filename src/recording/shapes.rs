@@ -5,7 +5,6 @@ use rerun::RecordingStream;
 
 use crate::novelty::experiment::RepReport;
 use crate::objects::{ObjectDef, Shape};
-use crate::sim::Released;
 
 fn rgba(c: [f32; 3]) -> rerun::Rgba32 {
     let u = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
@@ -23,6 +22,16 @@ fn quat(q: Quat) -> rerun::Quaternion {
 /// A pose as a rerun transform.
 pub(super) fn transform(t: &Transform) -> rerun::Transform3D {
     rerun::Transform3D::from_translation_rotation(v3(t.translation), quat(t.rotation))
+}
+
+/// Poses as transform columns, one row each (for `send_columns`).
+pub(super) fn pose_columns<'a>(
+    poses: impl Iterator<Item = &'a Transform> + Clone,
+) -> Result<impl Iterator<Item = rerun::SerializedComponentColumn>, rerun::SerializationError> {
+    rerun::Transform3D::update_fields()
+        .with_many_translation(poses.clone().map(|p| v3(p.translation)))
+        .with_many_quaternion(poses.map(|p| quat(p.rotation)))
+        .columns_of_unit_batches()
 }
 
 /// Logs an object's shape at `path` (in its own frame) in its colour: boxes, ellipsoids and
@@ -83,33 +92,16 @@ pub(super) fn log_world(
     let _ = rec.log("world/destination", &transform(destination_pose));
     log_shape(rec, "world/destination", destination);
     log_shape(rec, "world/theme", theme);
-}
-
-/// Logs where an action aimed and the jitter impulse at release.
-pub(super) fn log_release(rec: &RecordingStream, r: &Released) {
-    let _ = rec.log(
+    let _ = rec.log_static(
         "world/target",
-        &rerun::Points3D::new([v3(r.target)])
+        &rerun::Points3D::update_fields()
             .with_radii([0.006])
-            .with_colors([rerun::Rgba32::from_rgb(255, 220, 0)])
-            .with_labels([format!("({:.0}, {:.0})", r.action[0], r.action[1])]),
+            .with_colors([rerun::Rgba32::from_rgb(255, 220, 0)]),
     );
-    // Impulses are tiny (N s): drawn 5 cm long in their direction, labelled with their size.
-    let j = r.jitter;
-    let len = j.length();
-    let arrow = if len > 0.0 {
-        j / len * 0.05
-    } else {
-        Vec3::ZERO
-    };
-    let _ = rec.log(
+    let _ = rec.log_static(
         "world/jitter",
-        &rerun::Arrows3D::from_vectors([v3(arrow)])
-            .with_origins([v3(r.release.translation)])
-            .with_colors([rerun::Rgba32::from_rgb(255, 60, 200)])
-            .with_labels([format!("jitter {len:.2e} N s")]),
+        &rerun::Arrows3D::update_fields().with_colors([rerun::Rgba32::from_rgb(255, 60, 200)]),
     );
-    let _ = rec.log("world/theme", &transform(&r.release));
 }
 
 /// A 2-D tensor with named dimensions.
