@@ -62,3 +62,11 @@ pub fn bench_td3() -> Result<BenchTd3, AgentError> {
         train_2000_s,
     })
 }
+
+/// A 500-step TD3 training on the stand-in environment, for benchmarks that must run after
+/// a learner in the same process.
+pub fn train_briefly() -> Result<(), AgentError> {
+    let mut env = StandInEnv::new();
+    train(&mut env, &Td3Config::td3(), 500, 0, |_| {})?;
+    Ok(())
+}

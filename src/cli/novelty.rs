@@ -409,6 +409,10 @@ pub struct BenchCnnArgs {
     /// Print JSON `{"median_s_1", "median_s_all"}`.
     #[arg(long)]
     pub json: bool,
+    /// Train a TD3 learner in the same process first (the window runs both): shows that
+    /// TD3 leaves the CNN's threading alone.
+    #[arg(long)]
+    pub after_td3: bool,
 }
 
 /// Runs the classifier benchmark and prints the medians.
@@ -417,6 +421,9 @@ pub fn run_bench_cnn(args: &BenchCnnArgs) -> Result<()> {
         bail!("--runs must be at least 1");
     }
     let ds = args.dataset.as_deref().map(Dataset::load).transpose()?;
+    if args.after_td3 {
+        stackplay::agents::bench::train_briefly()?;
+    }
     let r: BenchReport = bench_classifier(ds.as_ref(), args.runs)?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);

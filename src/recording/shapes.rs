@@ -83,9 +83,10 @@ pub(super) fn log_world(
     theme: &ObjectDef,
     destination_pose: &Transform,
 ) {
+    let _ = rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP());
     let _ = rec.log(
         "world/ground",
-        &rerun::Boxes3D::from_centers_and_half_sizes([[0.0, -0.005, 0.0]], [[1.0, 0.005, 1.0]])
+        &rerun::Boxes3D::from_centers_and_half_sizes([[0.0, -0.005, 0.0]], [[0.45, 0.005, 0.3]])
             .with_colors([rerun::Rgba32::from_rgb(150, 150, 140)])
             .with_fill_mode(rerun::FillMode::Solid),
     );
