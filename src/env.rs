@@ -76,7 +76,8 @@ impl EnvHooks {
         self
     }
 
-    fn attach(&self, app: &mut App, env: &EnvKey) {
+    /// Lets every hook join `app` (a window's App joins this way too).
+    pub fn attach(&self, app: &mut App, env: &EnvKey) {
         for h in &self.0 {
             h.attach(app, env);
         }

@@ -10,6 +10,8 @@ pub mod dataset;
 pub mod env;
 pub mod error;
 pub mod fsutil;
+#[cfg(feature = "gui")]
+pub mod gui;
 pub mod novelty;
 pub mod objects;
 pub mod observe;

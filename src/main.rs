@@ -8,12 +8,15 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "stackplay", version, about)]
 struct Cli {
+    /// Without a command: the workbench window (`stackplay gui`).
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Open the workbench window (the default without a command).
+    Gui(cli::gui::GuiArgs),
     /// Run a scripted policy on one object and record every attempt.
     Run(cli::sim::RunArgs),
     /// List the objects a scene can use.
@@ -55,7 +58,14 @@ fn main() -> std::process::ExitCode {
         unsafe { std::env::set_var("CANDLE_NUM_THREADS", "1") };
     }
     let cli = Cli::parse();
-    let result = match cli.command {
+    let command = cli
+        .command
+        .unwrap_or_else(|| Command::Gui(cli::gui::GuiArgs::default()));
+    let result = match command {
+        Command::Gui(a) => match cli::gui::gui(a) {
+            Ok(code) => return code,
+            Err(e) => Err(e),
+        },
         Command::Run(a) => cli::sim::run(a),
         Command::Objects(a) => cli::sim::objects(a),
         Command::Train(a) => cli::learn::train(a),

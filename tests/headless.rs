@@ -3,7 +3,7 @@
 use bevy::ecs::message::{MessageCursor, Messages};
 use bevy::prelude::*;
 use stackplay::scene::Scene;
-use stackplay::sim::drive::{SimDriverPlugin, SimRate};
+use stackplay::sim::drive::{SimDriverPlugin, SimMode, SimRate};
 use stackplay::sim::{
     AttemptCycle, AttemptFinished, EpisodeStarted, Outcome, Phase, Released, SimClock, SimSettings,
     StackingPlugin, Theme,
@@ -18,10 +18,7 @@ fn windowless_app(scene: &Scene, theme: &str) -> App {
             settings: SimSettings::new(scene, &theme),
         })
         .add_plugins(SimDriverPlugin {
-            rate: SimRate {
-                steps_per_update: 1,
-                ..default()
-            },
+            rate: SimRate::new(SimMode::Steps(1)),
         });
     app.update();
     app
@@ -186,7 +183,7 @@ fn the_driver_runs_as_many_physics_steps_as_asked() {
     let mut app = windowless_app(&scene, "cube");
     let steps = |app: &App| app.world().resource::<SimClock>().steps;
     let before = steps(&app);
-    app.world_mut().resource_mut::<SimRate>().steps_per_update = 3;
+    app.world_mut().resource_mut::<SimRate>().mode = SimMode::Steps(3);
     app.update();
     assert_eq!(steps(&app), before + 3, "fast-forward: 3 steps an update");
     app.world_mut().resource_mut::<SimRate>().paused = true;

@@ -1,5 +1,6 @@
 //! Command handlers of the binary: parse, call the library, print. No experiment logic here.
 
+pub mod gui;
 pub mod learn;
 pub mod novelty;
 pub mod sim;
@@ -88,7 +89,7 @@ impl stackplay::observe::Observer for Bar {
 }
 
 /// The rerun options every long command takes.
-#[derive(Debug, Clone, Default, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct RerunArgs {
     /// Save a rerun recording of the run to this .rrd file (open it with `rerun FILE.rrd`).
     #[arg(long, value_name = "FILE.rrd")]
@@ -102,6 +103,18 @@ pub struct RerunArgs {
     /// Log the world's transforms every K-th physics step.
     #[arg(long, value_name = "K", default_value_t = 1)]
     pub rerun_every: u32,
+}
+
+impl Default for RerunArgs {
+    /// Recording off, as with no rerun flags.
+    fn default() -> Self {
+        Self {
+            rerun: None,
+            rerun_spawn: false,
+            rerun_connect: None,
+            rerun_every: 1,
+        }
+    }
 }
 
 impl RerunArgs {

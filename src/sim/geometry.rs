@@ -61,6 +61,21 @@ pub fn action_to_offset(
     ]
 }
 
+/// The action whose offset is `offset` (x, z in metres from the destination's centre): the
+/// inverse of [`action_to_offset`], for a click in the scene.
+pub fn offset_to_action(
+    offset: [f32; 2],
+    optimum: [f32; 2],
+    dest_width: f32,
+    width_per_unit: f32,
+) -> [f32; 2] {
+    let per_unit = dest_width * width_per_unit;
+    [
+        optimum[0] + offset[0] / per_unit,
+        optimum[1] + offset[1] / per_unit,
+    ]
+}
+
 /// The body axis as a unit vector in the object's frame.
 pub fn axis_vector(axis: Axis) -> Vec3 {
     match axis {
@@ -130,6 +145,58 @@ mod tests {
     /// Within 0.1 mm: the support of a rotated round shape loses precision near its poles.
     fn close(a: f32, b: f32) -> bool {
         (a - b).abs() < 1e-4
+    }
+
+    #[test]
+    fn a_click_maps_back_to_the_action_that_aims_there() {
+        // 0.1 m destination, 0.01 widths per unit: 1 mm per action unit.
+        let off = action_to_offset([620.0, 410.0], [500.0, 500.0], 0.1, 0.01);
+        assert!(close(off[0], 0.12) && close(off[1], -0.09), "{off:?}");
+        let back = offset_to_action(off, [500.0, 500.0], 0.1, 0.01);
+        assert!((back[0] - 620.0).abs() < 1e-3 && (back[1] - 410.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn every_shape_has_a_closed_mesh_of_its_collider() {
+        let shapes = [
+            Shape::Cuboid {
+                size: [0.1, 0.2, 0.3],
+            },
+            Shape::Ball { diameter: 0.1 },
+            Shape::Cylinder {
+                diameter: 0.1,
+                height: 0.2,
+            },
+            Shape::Capsule {
+                diameter: 0.1,
+                length: 0.3,
+            },
+            Shape::Cone {
+                diameter: 0.1,
+                height: 0.2,
+            },
+            Shape::ConvexHull {
+                points: vec![
+                    [0.0, 0.0, 0.0],
+                    [0.1, 0.0, 0.0],
+                    [0.0, 0.1, 0.0],
+                    [0.0, 0.0, 0.1],
+                ],
+            },
+        ];
+        for shape in shapes {
+            let (v, t) = trimesh(&shape);
+            assert!(v.len() >= 4 && t.len() >= 4, "{shape:?}");
+            assert!(t.iter().flatten().all(|&i| (i as usize) < v.len()));
+            // The mesh spans the shape's box.
+            let (lo, hi) = local_aabb(&shape);
+            let max_y = v.iter().map(|p| p[1]).fold(f32::MIN, f32::max);
+            let min_y = v.iter().map(|p| p[1]).fold(f32::MAX, f32::min);
+            assert!(
+                close(max_y, hi.y) && close(min_y, lo.y),
+                "{shape:?}: {min_y}..{max_y}"
+            );
+        }
     }
 
     #[test]

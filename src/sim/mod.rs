@@ -79,6 +79,25 @@ impl SimSettings {
         hi.x - lo.x
     }
 
+    /// The action that aims at the world point `point` (its x and z).
+    pub fn action_at(&self, point: Vec3) -> [f32; 2] {
+        let a = &self.scene.action;
+        geometry::offset_to_action(
+            [point.x, point.z],
+            a.optimum(),
+            self.dest_width(),
+            a.width_per_unit,
+        )
+    }
+
+    /// Where `action` aims: its point on the destination's top.
+    pub fn target_of(&self, action: [f32; 2]) -> Vec3 {
+        let a = &self.scene.action;
+        let [x, z] =
+            geometry::action_to_offset(action, a.optimum(), self.dest_width(), a.width_per_unit);
+        Vec3::new(x, dest_top(self), z)
+    }
+
     fn jitter_magnitude(&self) -> f32 {
         let j = &self.scene.jitter;
         if j.scale_with_footprint {
@@ -197,6 +216,11 @@ impl AttemptCycle {
         }
     }
 
+    /// Whether a new episode was asked for and has not begun yet.
+    pub fn has_episode_request(&self) -> bool {
+        self.episode_request.is_some()
+    }
+
     /// Whether an action is queued and not yet taken.
     pub fn has_pending(&self) -> bool {
         self.pending.is_some()
@@ -220,6 +244,11 @@ impl AttemptCycle {
     /// The current episode number.
     pub fn episode(&self) -> u32 {
         self.episode
+    }
+
+    /// The episode's cumulative reward so far.
+    pub fn cum_reward(&self) -> f64 {
+        self.cum_reward
     }
 }
 

@@ -1,0 +1,93 @@
+//! `stackplay gui` (and `stackplay` alone): opens the workbench window.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+
+/// Arguments of `stackplay gui`.
+#[derive(Debug, Args, Default)]
+pub struct GuiArgs {
+    /// Scene file [default: scenes/paper.ron].
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Theme object to start with [default: the scene's first theme].
+    #[arg(long)]
+    object: Option<String>,
+    /// Seed of the session's episodes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Run these commands in order (a RON list, e.g. `[SelectObject("cube"), ClickAction(500.0, 500.0), Quit]`).
+    #[arg(long, value_name = "FILE.ron")]
+    script: Option<PathBuf>,
+    /// Write frame times and this session's attempts here at exit (JSON).
+    #[arg(long, value_name = "FILE.json")]
+    stats: Option<PathBuf>,
+    /// Window size in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1280x800")]
+    size: String,
+    #[command(flatten)]
+    rerun: super::RerunArgs,
+}
+
+fn size(s: &str) -> Result<(u32, u32)> {
+    if s.is_empty() {
+        return Ok((1280, 800));
+    }
+    let parse = || {
+        let (w, h) = s.split_once('x')?;
+        Some((w.trim().parse().ok()?, h.trim().parse().ok()?))
+    };
+    parse()
+        .filter(|&(w, h): &(u32, u32)| w >= 320 && h >= 240)
+        .ok_or_else(|| anyhow::anyhow!("--size {s}: expected WIDTHxHEIGHT, at least 320x240"))
+}
+
+/// Opens the workbench.
+#[cfg(feature = "gui")]
+pub fn gui(args: GuiArgs) -> Result<std::process::ExitCode> {
+    let scene = stackplay::scene::Scene::load(&super::scene_path(args.scene.as_deref()))?;
+    if let Some(o) = &args.object {
+        scene.theme(o)?;
+    }
+    let script = match &args.script {
+        Some(p) => stackplay::gui::command::read_script(p)?,
+        None => Vec::new(),
+    };
+    let recorder = args.rerun.open("stackplay gui")?;
+    let hooks = recorder
+        .as_ref()
+        .map_or_else(stackplay::env::EnvHooks::none, |r| {
+            r.env_hooks(stackplay::recording::Context::Run)
+        });
+    let options = stackplay::gui::GuiOptions {
+        scene,
+        object: args.object,
+        seed: args.seed,
+        script,
+        stats: args.stats,
+        size: size(&args.size)?,
+        hooks,
+    };
+    match stackplay::gui::run(options) {
+        Ok(()) => {
+            super::finish_recording(recorder)?;
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Err(e @ stackplay::gui::GuiError::NoDisplay) => {
+            eprintln!("error: {e}");
+            Ok(std::process::ExitCode::from(2))
+        }
+        Err(e) => Err(e.into()),
+    }
+}
+
+/// Built without the window.
+#[cfg(not(feature = "gui"))]
+pub fn gui(args: GuiArgs) -> Result<std::process::ExitCode> {
+    size(&args.size)?;
+    eprintln!(
+        "error: this stackplay was built without the window (cargo feature `gui`); the headless commands are all here: see `stackplay --help`"
+    );
+    Ok(std::process::ExitCode::from(2))
+}

@@ -1,0 +1,237 @@
+//! The workbench in a real window under Xvfb with Mesa's software Vulkan, driven by a
+//! script: no mouse, no screen coordinates, the same attempt cycle as headless.
+#![cfg(feature = "gui")]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("stackplay-win-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// A copy of the paper's scene whose destination is a magenta cube (`marker`).
+fn marker_scene(dir: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).expect("objects dir");
+    for e in std::fs::read_dir(root.join("assets/objects")).expect("objects") {
+        let p = e.expect("entry").path();
+        std::fs::copy(&p, objects.join(p.file_name().expect("name"))).expect("copy");
+    }
+    let cube = std::fs::read_to_string(root.join("assets/objects/cube.ron")).expect("cube");
+    let marker = cube
+        .replace("pred: \"cube\"", "pred: \"marker\"")
+        .replace("type_id: 0", "type_id: 9")
+        .replace("colour: (0.85, 0.35, 0.25)", "colour: (1.0, 0.0, 1.0)");
+    assert!(
+        marker.contains("(1.0, 0.0, 1.0)"),
+        "the cube's colour line moved"
+    );
+    std::fs::write(objects.join("marker.ron"), marker).expect("marker");
+    let scene = std::fs::read_to_string(root.join("scenes/paper.ron"))
+        .expect("scene")
+        .replace(
+            "objects_dir: \"../assets/objects\"",
+            "objects_dir: \"objects\"",
+        )
+        .replace("destination: \"cube\"", "destination: \"marker\"");
+    let path = dir.join("marker.ron");
+    std::fs::write(&path, scene).expect("scene");
+    path
+}
+
+fn gui(dir: &Path, script: &str, extra: &[&str]) -> (serde_json::Value, String) {
+    let scene = marker_scene(dir);
+    let script_path = dir.join("script.ron");
+    std::fs::write(&script_path, script).expect("script");
+    let stats = dir.join("stats.json");
+    let o = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1280x800x24"])
+        .arg(env!("CARGO_BIN_EXE_stackplay"))
+        .args(["gui", "--scene"])
+        .arg(&scene)
+        .arg("--script")
+        .arg(&script_path)
+        .arg("--stats")
+        .arg(&stats)
+        .args(extra)
+        .output()
+        .expect("xvfb-run (apt-get install xvfb mesa-vulkan-drivers libvulkan1)");
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(o.status.success(), "the window failed: {err}");
+    let text = std::fs::read_to_string(&stats).expect("stats file");
+    (serde_json::from_str(&text).expect("stats JSON"), err)
+}
+
+/// Pixels of `png` that are `like`, and how many distinct colours it has.
+fn pixels_like(png: &Path, like: impl Fn([u8; 3]) -> bool) -> (usize, usize) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(png).expect("png"),
+    ));
+    let mut reader = decoder.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("png data");
+    let channels = info.color_type.samples();
+    let mut n = 0;
+    let mut colours = std::collections::BTreeSet::new();
+    for px in buf[..info.buffer_size()].chunks_exact(channels) {
+        if like([px[0], px[1], px[2]]) {
+            n += 1;
+        }
+        colours.insert([px[0] / 16, px[1] / 16, px[2] / 16]);
+    }
+    (n, colours.len())
+}
+
+/// Magenta under any light: red and blue alike and well above green.
+fn magenta([r, g, b]: [u8; 3]) -> bool {
+    r > 60 && b > 60 && r.abs_diff(b) < 50 && u16::from(g) * 3 < u16::from(r.min(b))
+}
+
+#[test]
+fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
+    let dir = tmp("play");
+    let (stats, err) = gui(
+        &dir,
+        r#"[
+            SelectObject("cube"),
+            ClickAction(500.0, 500.0),
+            ClickAction(800.0, 500.0),
+            ClickScreen(1000.0, 2.0),
+            Screenshot("shot.png"),
+            FastForward(true),
+            PlayPolicy("random"),
+            WaitFrames(40),
+            SelectObject("sphere"),
+            WaitFrames(40),
+            StopPolicy,
+            WaitFrames(5),
+            SaveAttempts("play"),
+            Quit,
+        ]"#,
+        &[],
+    );
+    let all = stats["attempts"].as_array().expect("attempts");
+    let person: Vec<_> = all.iter().filter(|a| a["by"] == "person").collect();
+    assert_eq!(
+        person.len(),
+        2,
+        "two clicks on the scene, one on the sky: {stats}\n{err}"
+    );
+    let outcome = |i: usize| person[i]["outcome"].as_str().unwrap_or("");
+    assert_eq!((outcome(0), outcome(1)), ("stacked", "missed"), "{stats}");
+    assert!(person.iter().all(|a| a["object"] == "cube"));
+    assert_eq!(person[0]["reward"], 1000.0);
+    assert_eq!(person[0]["action"], serde_json::json!([500.0, 500.0]));
+    let scripted = all.iter().filter(|a| a["by"] == "scripted").count();
+    assert!(
+        scripted > 10,
+        "the random policy played in fast-forward: {scripted}"
+    );
+    assert!(stats["frames"].as_u64().unwrap_or(0) > 10);
+    assert!(stats["frame_ms_p95"].as_f64().unwrap_or(0.0) > 0.0);
+    let (magenta, colours) = pixels_like(&dir.join("shot.png"), magenta);
+    assert!(
+        colours > 20,
+        "the screenshot is nearly blank ({colours} colours)"
+    );
+    assert!(
+        magenta > 300,
+        "the destination's magenta is missing ({magenta} pixels)"
+    );
+    // The session's play is a dataset like the agent's: it loads and goes through `cca`.
+    let ds = stackplay::dataset::Dataset::load(&dir.join("play")).expect("dataset");
+    let names: Vec<&str> = ds.objects.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(names, ["cube", "sphere"]);
+    assert_eq!(
+        ds.objects.iter().map(|o| o.records.len()).sum::<usize>(),
+        all.len()
+    );
+    let cca = Command::new(env!("CARGO_BIN_EXE_stackplay"))
+        .args(["cca", "--json", "--dataset"])
+        .arg(dir.join("play"))
+        .output()
+        .expect("cca");
+    assert!(
+        cca.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cca.stderr)
+    );
+    let table: serde_json::Value = serde_json::from_slice(&cca.stdout).expect("cca JSON");
+    assert_eq!(
+        table["objects"],
+        serde_json::json!(["cube", "sphere"]),
+        "{table}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn stackplay_without_display(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_stackplay"))
+        .args(args)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run stackplay")
+}
+
+#[test]
+fn without_a_display_the_workbench_says_so_in_one_line_and_exits_2() {
+    for args in [&["gui"][..], &[][..]] {
+        let o = stackplay_without_display(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("xvfb-run") && err.contains("stackplay run"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn without_a_gpu_adapter_the_workbench_says_so_in_one_line_and_exits_2() {
+    let dir = tmp("nogpu");
+    let script = dir.join("quit.ron");
+    std::fs::write(&script, "[Quit]").expect("script");
+    let o = Command::new("xvfb-run")
+        .arg("-a")
+        .arg(env!("CARGO_BIN_EXE_stackplay"))
+        .args(["gui", "--script", script.to_str().expect("utf8")])
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .output()
+        .expect("xvfb-run");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    let ours: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("error: cannot open"))
+        .collect();
+    assert_eq!(ours.len(), 1, "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_malformed_script_is_one_line_naming_its_line_before_any_window() {
+    let dir = tmp("badscript");
+    let script = dir.join("bad.ron");
+    std::fs::write(
+        &script,
+        "[\n  SelectObject(\"cube\"),\n  ClickAction(500.0),\n  Quit,\n]",
+    )
+    .expect("script");
+    let o = stackplay_without_display(&["gui", "--script", script.to_str().expect("utf8")]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("bad.ron:3:"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
