@@ -204,6 +204,26 @@ pub struct SceneFile {
     pub place_gap: f32,
     #[serde(default)]
     pub presets: BTreeMap<String, AgentPreset>,
+    /// Noise models (all off by default).
+    #[serde(default)]
+    pub noise: Noise,
+}
+
+/// The scene's noise models; every draw comes from the seeded RNGs (same seed, same bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Noise {
+    /// Gaussian noise (sd) added to each observation component a learned policy sees, in
+    /// training and evaluation: VoxSim's `noisyVectors` (0.1). The records keep the true
+    /// observation, as VoxSim's logs did.
+    pub observation_sd: f32,
+    /// Gaussian placement noise (sd, action units) between the action an agent chooses
+    /// and where the theme is placed; the record keeps the chosen action.
+    pub placement_sd: f32,
+    /// Imitates an artefact of VoxSim's logs, not physics: with this probability an
+    /// attempt is not dropped at all but set down on the ground beside the destination and
+    /// scored missed (about 0.195 in the reference logs; 0 = off). See the README.
+    pub voxsim_misfire: f32,
 }
 
 fn d_objects_dir() -> String {
@@ -310,6 +330,26 @@ impl SceneFile {
                     format!("must be a finite number >= 0, got {v}"),
                 ));
             }
+        }
+        let n = &self.noise;
+        for (field, v) in [
+            ("noise.observation_sd", n.observation_sd),
+            ("noise.placement_sd", n.placement_sd),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ConfigError::invalid(
+                    path,
+                    field,
+                    format!("must be a finite number >= 0, got {v}"),
+                ));
+            }
+        }
+        if !(0.0..=1.0).contains(&n.voxsim_misfire) {
+            return Err(ConfigError::invalid(
+                path,
+                "noise.voxsim_misfire",
+                format!("must be a probability in [0, 1], got {}", n.voxsim_misfire),
+            ));
         }
         check_positive(path, "action.n", self.action.n)?;
         check_positive(path, "action.width_per_unit", self.action.width_per_unit)?;

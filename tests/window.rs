@@ -110,6 +110,7 @@ fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
             StopPolicy,
             WaitFrames(5),
             SaveAttempts("play"),
+            SaveScene("mine.ron"),
             Quit,
         ]"#,
         &[],

@@ -33,9 +33,38 @@ pub fn scale_obs(obs: [f32; 3]) -> Vec<f32> {
 }
 
 /// A `StackEnv` behind the learning contract; it keeps the record row of every attempt.
+/// The learner sees observations with the scene's observation noise.
 pub struct StackTask {
     env: StackEnv,
     records: Vec<EpisodeRecord>,
+    noise: ObservationNoise,
+}
+
+/// Gaussian noise on each observation component a learned policy sees, from a seeded RNG.
+struct ObservationNoise {
+    sd: f32,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl ObservationNoise {
+    fn new(sd: f32, seed: u64) -> Self {
+        use rand::SeedableRng;
+        Self {
+            sd,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x0B5E_7A71_0515_E000),
+        }
+    }
+
+    fn apply(&mut self, obs: [f32; 3]) -> [f32; 3] {
+        use rand_distr::Distribution;
+        if self.sd <= 0.0 {
+            return obs;
+        }
+        obs.map(|v| {
+            let e: f32 = rand_distr::StandardNormal.sample(&mut self.rng);
+            v + e * self.sd
+        })
+    }
 }
 
 impl StackTask {
@@ -49,6 +78,7 @@ impl StackTask {
         Self {
             env: StackEnv::with_hooks(scene, theme, hooks, 0),
             records: Vec::new(),
+            noise: ObservationNoise::new(scene.file.noise.observation_sd, 0),
         }
     }
 
@@ -68,7 +98,9 @@ impl Environment for StackTask {
     }
 
     fn reset(&mut self, seed: u64) -> Vec<f32> {
-        scale_obs(self.env.reset(seed))
+        self.noise = ObservationNoise::new(self.noise.sd, seed);
+        let obs = self.env.reset(seed);
+        scale_obs(self.noise.apply(obs))
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Transition, AgentError> {
@@ -81,7 +113,7 @@ impl Environment for StackTask {
         self.records.push(step.record);
         let stacked = step.outcome == Outcome::Stacked;
         Ok(Transition {
-            obs: scale_obs(step.obs),
+            obs: scale_obs(self.noise.apply(step.obs)),
             reward: step.reward * REWARD_SCALE,
             terminated: stacked,
             truncated: step.done && !stacked,
@@ -95,14 +127,17 @@ pub struct LearnedPolicy<'a> {
     policy: &'a crate::agents::policy::LoadedPolicy,
     n: f32,
     tremor: Option<(rand_distr::Normal<f32>, rand_chacha::ChaCha8Rng)>,
+    noise: ObservationNoise,
 }
 
 impl<'a> LearnedPolicy<'a> {
-    /// Acts greedily with `policy` in [0, n]^2, plus Gaussian noise of `noise` units when > 0.
+    /// Acts greedily with `policy` in [0, n]^2, plus Gaussian noise of `noise` units when > 0,
+    /// on observations with Gaussian noise of `obs_sd` per component.
     pub fn new(
         policy: &'a crate::agents::policy::LoadedPolicy,
         n: f32,
         noise: f32,
+        obs_sd: f32,
         seed: u64,
     ) -> Self {
         use rand::SeedableRng;
@@ -115,7 +150,12 @@ impl<'a> LearnedPolicy<'a> {
                     rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7E3B_1E55),
                 )
             });
-        Self { policy, n, tremor }
+        Self {
+            policy,
+            n,
+            tremor,
+            noise: ObservationNoise::new(obs_sd, seed),
+        }
     }
 }
 
@@ -124,7 +164,7 @@ impl Policy for LearnedPolicy<'_> {
         use rand_distr::Distribution;
         let a = self
             .policy
-            .act(&scale_obs(obs))
+            .act(&scale_obs(self.noise.apply(obs)))
             .map_err(|e| EnvError::Policy(Box::new(e)))?;
         let a = to_world_action(&a, self.n);
         Ok(match &mut self.tremor {
@@ -221,6 +261,8 @@ pub struct ScenePolicy {
     pub policy: crate::agents::policy::LoadedPolicy,
     pub tremor: f32,
     pub n: f32,
+    /// The scene's observation noise (sd per component).
+    pub obs_sd: f32,
 }
 
 impl ScenePolicy {
@@ -255,12 +297,13 @@ impl ScenePolicy {
             policy,
             tremor,
             n: scene.file.action.n,
+            obs_sd: scene.file.noise.observation_sd,
         })
     }
 
     /// The policy acting in the world, its tremor seeded by `seed`.
     pub fn actor(&self, seed: u64) -> LearnedPolicy<'_> {
-        LearnedPolicy::new(&self.policy, self.n, self.tremor, seed)
+        LearnedPolicy::new(&self.policy, self.n, self.tremor, self.obs_sd, seed)
     }
 }
 

@@ -42,11 +42,12 @@ mod tests {
 
     #[test]
     fn first_component_follows_the_widest_spread() {
-        // Points on the line y = 2x (plus a small z wobble): the first component is that line.
+        // Points on the line y = 2x plus a small z wobble uncorrelated with the position
+        // along it (+ - - + in every four): the line is the first component, z the second.
         let pts: Vec<f32> = (0..20)
             .flat_map(|i| {
                 let t = i as f32 - 9.5;
-                [t, 2.0 * t, if i % 2 == 0 { 0.1 } else { -0.1 }]
+                [t, 2.0 * t, if matches!(i % 4, 0 | 3) { 0.1 } else { -0.1 }]
             })
             .collect();
         let p = project(&pts, 3, 2);

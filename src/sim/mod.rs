@@ -23,6 +23,7 @@ use bevy_rapier3d::prelude::*;
 use bevy_rapier3d::rapier::dynamics::IntegrationParameters;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::Distribution;
 
 use crate::dataset::record::EpisodeRecord;
 use crate::objects::{ObjectDef, Shape};
@@ -297,6 +298,9 @@ impl Plugin for StackingPlugin {
                 substeps: 1,
             })
             .insert_resource(s.clone())
+            // Rapier runs bevy's transform propagation itself; its parallel form (bevy's
+            // `multi_threaded`) reads this resource even in an App without TransformPlugin.
+            .init_resource::<bevy::transform::StaticTransformOptimizations>()
             .insert_resource(AttemptCycle::new(s.scene.action.n))
             .insert_resource(SimClock {
                 steps: 0,
@@ -444,6 +448,54 @@ fn spawn_episode(
     });
 }
 
+/// Where the theme goes for an action: its position (lowest point just above the surface it
+/// lands on) and the action's point on that surface.
+fn placement(s: &SimSettings, action: [f32; 2], rot: Quat) -> (Vec3, Vec3) {
+    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
+    let [off_x, off_z] = geometry::action_to_offset(
+        action,
+        s.scene.action.optimum(),
+        s.dest_width(),
+        s.scene.action.width_per_unit,
+    );
+    let (dlo, dhi) = geometry::local_aabb(&s.destination.shape);
+    let overlaps = off_x + lo.x < dhi.x
+        && off_x + hi.x > dlo.x
+        && off_z + lo.z < dhi.z
+        && off_z + hi.z > dlo.z;
+    let surface = if overlaps { dest_top(s) } else { 0.0 };
+    let pos = Vec3::new(
+        off_x - 0.5 * (lo.x + hi.x),
+        surface - lo.y + s.scene.place_gap,
+        off_z - 0.5 * (lo.z + hi.z),
+    );
+    (pos, Vec3::new(off_x, surface, off_z))
+}
+
+/// A misfire (`noise.voxsim_misfire`): the theme set down on the ground beside the
+/// destination, along the larger offset of `intended`, clear of it by 5 mm.
+fn misfire_position(s: &SimSettings, intended: Vec3, rot: Quat) -> Vec3 {
+    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
+    let (dlo, dhi) = geometry::local_aabb(&s.destination.shape);
+    let gap = 0.005;
+    let along_x = intended.x.abs() >= intended.z.abs();
+    let (mut x, mut z) = (intended.x, intended.z);
+    if along_x {
+        x = if x >= 0.0 {
+            dhi.x - lo.x + gap
+        } else {
+            dlo.x - hi.x - gap
+        };
+    } else {
+        z = if z >= 0.0 {
+            dhi.z - lo.z + gap
+        } else {
+            dlo.z - hi.z - gap
+        };
+    }
+    Vec3::new(x, -lo.y + s.scene.place_gap, z)
+}
+
 fn start_attempt(
     mut cycle: ResMut<AttemptCycle>,
     settings: Res<SimSettings>,
@@ -460,29 +512,33 @@ fn start_attempt(
         return;
     };
     let s = &*settings;
+    let noise = s.scene.noise;
     let rot = transform.rotation;
-    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
-    let [off_x, off_z] = geometry::action_to_offset(
-        action,
-        s.scene.action.optimum(),
-        s.dest_width(),
-        s.scene.action.width_per_unit,
-    );
-    let centre = Vec3::new(off_x, 0.0, off_z);
-    let (dlo, dhi) = geometry::local_aabb(&s.destination.shape);
-    let overlaps = centre.x + lo.x < dhi.x
-        && centre.x + hi.x > dlo.x
-        && centre.z + lo.z < dhi.z
-        && centre.z + hi.z > dlo.z;
-    let surface = if overlaps { dest_top(s) } else { 0.0 };
-    let pos = Vec3::new(
-        off_x - 0.5 * (lo.x + hi.x),
-        surface - lo.y + s.scene.place_gap,
-        off_z - 0.5 * (lo.z + hi.z),
-    );
+    // Draws happen only for the noise models that are on, so a scene without them gives
+    // the same rows as before they existed.
+    let placed = if noise.placement_sd > 0.0 {
+        let n = s.scene.action.n;
+        let mut wobble = |v: f32| {
+            let e: f32 = rand_distr::StandardNormal.sample(&mut cycle.rng);
+            (v + e * noise.placement_sd).clamp(0.0, n)
+        };
+        [wobble(action[0]), wobble(action[1])]
+    } else {
+        action
+    };
+    let misfire = noise.voxsim_misfire > 0.0 && cycle.rng.random::<f32>() < noise.voxsim_misfire;
+    let (intended, target) = placement(s, placed, rot);
     let angle = cycle.rng.random_range(0.0..std::f32::consts::TAU);
-    let jitter = geometry::jitter_direction(&s.theme.rotat_sym, rot, angle) * s.jitter_magnitude();
-    transform.translation = pos;
+    let jitter = if misfire {
+        Vec3::ZERO
+    } else {
+        geometry::jitter_direction(&s.theme.rotat_sym, rot, angle) * s.jitter_magnitude()
+    };
+    transform.translation = if misfire {
+        misfire_position(s, intended, rot)
+    } else {
+        intended
+    };
     *velocity = Velocity::zero();
     impulse.impulse = jitter;
     impulse.torque_impulse = Vec3::ZERO;
@@ -490,7 +546,7 @@ fn start_attempt(
         rot_before: rot,
         action,
         jitter,
-        release_pos: pos,
+        release_pos: intended,
         ..default()
     };
     cycle.phase = Phase::Settling;
@@ -498,7 +554,7 @@ fn start_attempt(
         episode: cycle.episode,
         attempt: cycle.attempt + 1,
         action,
-        target: Vec3::new(off_x, surface, off_z),
+        target,
         release: *transform,
         jitter,
     });
