@@ -35,6 +35,8 @@ enum Command {
     Cca(cli::novelty::CcaArgs),
     /// Train the classifier and judge every object: one experiment, or `--suite paper`.
     Novelty(cli::novelty::NoveltyArgs),
+    /// How each object behaves, and how far that is from a reference dataset's behaviour.
+    Fingerprint(cli::novelty::FingerprintArgs),
     /// Benchmarks (not tests): `bench sim`, `bench cnn`, `bench td3`.
     #[command(subcommand)]
     Bench(Bench),
@@ -75,6 +77,7 @@ fn main() -> std::process::ExitCode {
         Command::ExportVoxsim(a) => cli::novelty::run_export_voxsim(&a),
         Command::Cca(a) => cli::novelty::run_cca(&a),
         Command::Novelty(a) => cli::novelty::run_novelty(&a),
+        Command::Fingerprint(a) => cli::novelty::run_fingerprint(&a),
         Command::Bench(Bench::Cnn(a)) => cli::novelty::run_bench_cnn(&a),
         Command::Bench(Bench::Sim(a)) => cli::sim::bench_sim(a),
         Command::Bench(Bench::Td3(a)) => cli::td3::run_bench_td3(a),

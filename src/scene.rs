@@ -112,6 +112,20 @@ pub struct Jitter {
     /// Scale the magnitude by the object's footprint relative to the reference.
     #[serde(default = "d_true")]
     pub scale_with_footprint: bool,
+    /// The push of an object with one symmetry axis standing vertical (an upright cylinder),
+    /// where "across the axis" names no direction.
+    #[serde(default)]
+    pub vertical_axis: VerticalAxisJitter,
+}
+
+/// How an object whose single symmetry axis is vertical is pushed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub enum VerticalAxisJitter {
+    /// In a random horizontal direction, like an object without one axis.
+    #[default]
+    Random,
+    /// Always along this world direction (VoxSim pushed upright cylinders along +z).
+    Along([f32; 3]),
 }
 
 fn d_true() -> bool {

@@ -153,7 +153,8 @@ pub struct NoveltyArgs {
     /// Threshold T on the dissimilarity (default 25, the paper's).
     #[arg(long)]
     pub threshold: Option<f64>,
-    /// reference (the notebooks) or paper (the paper's text).
+    /// reference (the notebooks), paper (the paper's text) or robust (the notebooks with a
+    /// remedy for uniform known classes).
     #[arg(long, default_value = "reference")]
     pub protocol: Protocol,
     /// Candidate batches: all episodes, or held-out (episodes unused in training).
@@ -239,6 +240,18 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
         r.batch,
         r.seed
     );
+    if !r.degenerate.is_empty() {
+        let remedy = if r.protocol == Protocol::Robust {
+            "the robust remedy applied"
+        } else {
+            "their verdicts follow from a division by zero; try --protocol robust"
+        };
+        let _ = writeln!(
+            s,
+            "  degenerate known classes (no spread or no outliers): {}; {remedy}",
+            r.degenerate.join(", ")
+        );
+    }
     let w = r
         .candidates
         .iter()
@@ -451,6 +464,75 @@ pub fn run_bench_cnn(args: &BenchCnnArgs) -> Result<()> {
                 .collect::<Vec<_>>(),
             fmt_opt(r.cpu_per_wall_all)
         );
+    }
+    Ok(())
+}
+
+/// `fingerprint --dataset D [--reference R] [--objects a,b] [--json]`.
+#[derive(Debug, Clone, Args)]
+pub struct FingerprintArgs {
+    /// The dataset to describe.
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// A dataset to compare with (e.g. imported VoxSim logs); objects match by name, else kind.
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Objects to describe [default: all].
+    #[arg(long, value_delimiter = ',')]
+    pub objects: Vec<String>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Prints the behavioural fingerprint (and the distance to the reference).
+pub fn run_fingerprint(args: &FingerprintArgs) -> Result<()> {
+    use stackplay::analysis::fingerprint::{ObjectFingerprint, fingerprint};
+    let ds = Dataset::load(&args.dataset)?;
+    let reference = args.reference.as_deref().map(Dataset::load).transpose()?;
+    let label = args.dataset.display().to_string();
+    let ref_label = args
+        .reference
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
+    let fp = fingerprint(
+        (&ds, &label),
+        &args.objects,
+        reference.as_ref().map(|r| (r, ref_label.as_str())),
+    )?;
+    if args.json {
+        println!("{}", serde_json::to_string(&fp)?);
+        return Ok(());
+    }
+    let line = |name: &str, f: &ObjectFingerprint| {
+        format!(
+            "{name:<12} {:>8.1} {:>6.2} {:>6.2} {:>6.2} {:>8.2} {:>9.2} {:>8.1}",
+            f.episodes_per_1000,
+            f.first_attempt.stacked,
+            f.first_attempt.fell,
+            f.first_attempt.missed,
+            f.episode_success,
+            f.mean_attempts,
+            f.mean_episode_reward
+        )
+    };
+    println!(
+        "{:<12} {:>8} {:>6} {:>6} {:>6} {:>8} {:>9} {:>8}   first attempt: stacked/fell/missed",
+        "object", "ep/1000", "stack", "fell", "miss", "success", "attempts", "reward"
+    );
+    for (name, f) in &fp.objects {
+        println!("{}", line(name, f));
+        if let (Some(m), Some(r), Some(d)) = (&fp.matched, &fp.reference, &fp.distance)
+            && let (Some(rn), Some(dist)) = (m.get(name), d.get(name))
+            && let Some(rf) = r.get(rn)
+        {
+            println!("{}", line(&format!("  ref {rn}"), rf));
+            println!(
+                "  KS over the 19 features: max {:.3}, mean {:.3}",
+                dist.ks_max, dist.ks_mean
+            );
+        }
     }
     Ok(())
 }

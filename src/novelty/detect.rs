@@ -35,6 +35,19 @@ pub struct NoveltyParams {
     pub drop_undefined_z: bool,
     /// Formula of D.
     pub score: ScoreFormula,
+    /// The robust protocol's remedy for a known class with no spread or no outliers (see
+    /// [`judge_with_floor`]); off in the reference and paper protocols.
+    pub robust: bool,
+}
+
+/// Why a known class was degenerate for a test (the robust protocol's remedy applied).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Degenerate {
+    /// Its embeddings have (almost) no spread: every episode alike.
+    NoSpread,
+    /// None of its own episodes is an outlier.
+    NoOutliers,
 }
 
 impl NoveltyParams {
@@ -46,6 +59,16 @@ impl NoveltyParams {
             z_prune: 3.0,
             drop_undefined_z: true,
             score: ScoreFormula::Reference,
+            robust: false,
+        }
+    }
+
+    /// The robust protocol's test with threshold `t`: the notebooks' formula, with the
+    /// remedy for degenerate known classes.
+    pub fn robust(t: f64) -> Self {
+        Self {
+            robust: true,
+            ..Self::reference(t)
         }
     }
 
@@ -80,7 +103,12 @@ pub struct Judgement {
     pub dissimilarity: f64,
     /// The verdict.
     pub novel: bool,
+    /// Set when the known class was degenerate and the robust remedy applied.
+    pub degenerate: Option<Degenerate>,
 }
+
+/// A spread this small relative to the mean embedding counts as none.
+const NO_SPREAD: f64 = 1e-6;
 
 /// 1 - cosine similarity; 0 for two zero vectors, 1 when exactly one is zero.
 pub fn cosine_distance(a: &[f64], b: &[f64]) -> f64 {
@@ -138,7 +166,41 @@ pub fn pruned_outliers(rhos: &[f64], p: &NoveltyParams) -> Vec<f64> {
 
 /// Judges candidate embeddings against known-class embeddings (both row-major, `dim` wide).
 pub fn judge(known: &[f32], candidate: &[f32], dim: usize, p: &NoveltyParams) -> Judgement {
-    let (mu_s, sigma_s) = column_mean_std(known, dim);
+    judge_with_floor(known, candidate, dim, p, None)
+}
+
+/// Per-dimension population standard deviation of `rows`, for the robust floor.
+pub fn spread(rows: &[f32], dim: usize) -> Vec<f64> {
+    column_mean_std(rows, dim).1
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// As [`judge`]; with `p.robust`, a known class without spread (its sigma below 1e-6 of its
+/// mean's size) takes `spread_floor` (the known classes' mean within-class spread) as its
+/// sigma, and one without outliers is taken to have the smallest outlier mass it could
+/// have shown (one episode at the outlier threshold) instead of none. Both are reported in
+/// [`Judgement::degenerate`]. Without these, a uniform known class makes every other batch
+/// novel: base collapses to its 1e-12 floor, or OR becomes infinite.
+pub fn judge_with_floor(
+    known: &[f32],
+    candidate: &[f32],
+    dim: usize,
+    p: &NoveltyParams,
+    spread_floor: Option<&[f64]>,
+) -> Judgement {
+    let (mu_s, mut sigma_s) = column_mean_std(known, dim);
+    let mut degenerate = None;
+    if p.robust
+        && let Some(floor) = spread_floor
+        && norm(&sigma_s) <= NO_SPREAD * norm(&mu_s).max(1e-12)
+        && norm(floor) > norm(&sigma_s)
+    {
+        sigma_s = floor.to_vec();
+        degenerate = Some(Degenerate::NoSpread);
+    }
     let (mu_n, _) = column_mean_std(candidate, dim);
     let shifted: Vec<f64> = mu_s.iter().zip(&sigma_s).map(|(m, s)| m + s).collect();
     let base = cosine_distance(&mu_s, &shifted).max(1e-12);
@@ -152,8 +214,12 @@ pub fn judge(known: &[f32], candidate: &[f32], dim: usize, p: &NoveltyParams) ->
     };
     let s_out = pruned_outliers(&rho(known), p);
     let n_out = pruned_outliers(&rho(candidate), p);
-    let sum_s: f64 = s_out.iter().sum();
+    let mut sum_s: f64 = s_out.iter().sum();
     let sum_n: f64 = n_out.iter().sum();
+    if p.robust && sum_s <= 0.0 {
+        sum_s = p.outlier_rho;
+        degenerate = degenerate.or(Some(Degenerate::NoOutliers));
+    }
     let outlier_ratio = if sum_s > 0.0 {
         sum_n / sum_s
     } else {
@@ -179,6 +245,7 @@ pub fn judge(known: &[f32], candidate: &[f32], dim: usize, p: &NoveltyParams) ->
         outlier_ratio,
         dissimilarity,
         novel,
+        degenerate,
     }
 }
 

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::{Serialize, Serializer, ser::SerializeMap};
 
 use super::cnn::{Activation, Cnn, CnnError, CnnShape, HIDDEN, Outputs, TrainConfig, argmax_rows};
-use super::detect::{Judgement, NoveltyParams, judge, majority};
+use super::detect::{Judgement, NoveltyParams, judge_with_floor, majority};
 use super::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episodes};
 use super::ood::{OodModel, SCORE_NAMES};
 use crate::analysis::stats::{auroc, fpr_at_95_tpr, mean, wilson_ci95};
@@ -36,13 +36,18 @@ pub enum Protocol {
     /// The paper's text: ReLU, shuffled batches of 10 episodes, standardized inputs for
     /// votes and embeddings, outliers kept when z is undefined, `D = OR x cos / (base x sum rho_S)`.
     Paper,
+    /// The notebooks' method with a remedy for degenerate known classes: a class whose
+    /// embeddings have no spread takes the known classes' mean within-class spread, and one
+    /// without outliers the smallest outlier mass it could have shown; each case is reported
+    /// (`degenerate`).
+    Robust,
 }
 
 impl Protocol {
     /// Hidden activation.
     pub fn activation(self) -> Activation {
         match self {
-            Protocol::Reference => Activation::Tanh,
+            Protocol::Reference | Protocol::Robust => Activation::Tanh,
             Protocol::Paper => Activation::Relu,
         }
     }
@@ -50,7 +55,7 @@ impl Protocol {
     /// Training configuration for `epochs` epochs.
     pub fn train_config(self, epochs: usize) -> TrainConfig {
         match self {
-            Protocol::Reference => TrainConfig {
+            Protocol::Reference | Protocol::Robust => TrainConfig {
                 epochs,
                 ..TrainConfig::default()
             },
@@ -65,7 +70,7 @@ impl Protocol {
 
     /// Whether the novelty test's embeddings come from the raw (unstandardized) inputs.
     pub fn embeddings_from_raw(self) -> bool {
-        self == Protocol::Reference
+        matches!(self, Protocol::Reference | Protocol::Robust)
     }
 
     /// The novelty test's parameters with threshold `t`.
@@ -73,6 +78,7 @@ impl Protocol {
         match self {
             Protocol::Reference => NoveltyParams::reference(t),
             Protocol::Paper => NoveltyParams::paper(t),
+            Protocol::Robust => NoveltyParams::robust(t),
         }
     }
 }
@@ -83,7 +89,10 @@ impl std::str::FromStr for Protocol {
         match s {
             "reference" => Ok(Protocol::Reference),
             "paper" => Ok(Protocol::Paper),
-            _ => Err(format!("unknown protocol {s:?} (reference | paper)")),
+            "robust" => Ok(Protocol::Robust),
+            _ => Err(format!(
+                "unknown protocol {s:?} (reference | paper | robust)"
+            )),
         }
     }
 }
@@ -390,6 +399,9 @@ pub struct ExperimentResult {
     pub dev_accuracy_per_rep: Vec<f64>,
     /// Dev-test confusion matrix summed over repetitions.
     pub confusion: Confusion,
+    /// Known classes that were degenerate (no spread or no outliers) in some repetition,
+    /// where the robust protocol's remedy applied (or, in the other protocols, would have).
+    pub degenerate: Vec<String>,
     /// OOD scores, in [`SCORE_NAMES`] order.
     #[serde(serialize_with = "ood_map")]
     pub ood: Vec<(String, OodResult)>,
@@ -661,17 +673,19 @@ fn run_rep(
         }
     };
     let params = spec.protocol.params(spec.threshold);
+    let floor = known_spread(p, &test_emb, &batch_range);
     let mut judgements = Vec::with_capacity(ds.objects.len());
     for (o, out) in std_out.iter().enumerate() {
         let r = batch_range(o);
         let votes = argmax_rows(rows(&out.logits, classes, r.clone()), classes);
         let s = majority(&votes, classes);
         let so = p.known_idx[s as usize];
-        let j = judge(
+        let j = judge_with_floor(
             rows(test_emb(so), HIDDEN, batch_range(so)),
             rows(test_emb(o), HIDDEN, r),
             HIDDEN,
             &params,
+            Some(&floor),
         );
         judgements.push((s, j));
     }
@@ -724,6 +738,22 @@ fn run_rep(
     Ok(outcome)
 }
 
+/// The known classes' mean within-class spread of the test embeddings (per dimension).
+fn known_spread<'e>(
+    p: &Prepared,
+    test_emb: &impl Fn(usize) -> &'e [f32],
+    batch_range: &impl Fn(usize) -> std::ops::Range<usize>,
+) -> Vec<f64> {
+    let mut floor = vec![0.0; HIDDEN];
+    for &k in &p.known_idx {
+        let sd = super::detect::spread(rows(test_emb(k), HIDDEN, batch_range(k)), HIDDEN);
+        for (f, s) in floor.iter_mut().zip(sd) {
+            *f += s / p.known_idx.len() as f64;
+        }
+    }
+    floor
+}
+
 fn rep_report<'a>(
     ds: &Dataset,
     spec: &'a ExperimentSpec,
@@ -758,6 +788,19 @@ fn rep_report<'a>(
         confusion: &r.confusion,
         embeddings: &r.embeddings,
     }
+}
+
+fn degenerate_classes(outcomes: &[RepOutcome], classes: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for (s, j) in outcomes.iter().flat_map(|r| &r.judgements) {
+        let degenerate =
+            j.degenerate.is_some() || (j.outlier_ratio.is_infinite() || j.base <= 1e-12);
+        let name = &classes[*s as usize];
+        if degenerate && !out.contains(name) {
+            out.push(name.clone());
+        }
+    }
+    out
 }
 
 fn mean_some(xs: impl Iterator<Item = Option<f64>>) -> Option<f64> {
@@ -898,6 +941,7 @@ pub fn run_experiment(
             .iter()
             .map(|r| r.dev_correct as f64 / r.dev_total.max(1) as f64)
             .collect(),
+        degenerate: degenerate_classes(&outcomes, &classes),
         confusion: Confusion { classes, counts },
         ood,
         ood_positives,

@@ -102,11 +102,27 @@ pub const VERTICAL_AXIS_TOLERANCE: f32 = 0.05;
 /// axis crossed with world up), so a lying cylinder is made to roll; when that is degenerate
 /// (the axis is vertical) or the object has any other symmetry, `random_angle` picks it.
 pub fn jitter_direction(rotat_sym: &[Axis], rot: Quat, random_angle: f32) -> Vec3 {
+    jitter_direction_with(rotat_sym, rot, random_angle, None)
+}
+
+/// As [`jitter_direction`]; an object whose one symmetry axis stands vertical is pushed
+/// along `vertical` (normalised, horizontal part) when given, else randomly.
+pub fn jitter_direction_with(
+    rotat_sym: &[Axis],
+    rot: Quat,
+    random_angle: f32,
+    vertical: Option<Vec3>,
+) -> Vec3 {
     if let [axis] = rotat_sym {
         let dir = (rot * axis_vector(*axis)).cross(Vec3::Y);
         let horizontal = Vec3::new(dir.x, 0.0, dir.z);
         if horizontal.length() > VERTICAL_AXIS_TOLERANCE.sin() {
             return horizontal.normalize();
+        }
+        if let Some(v) = vertical.map(|v| Vec3::new(v.x, 0.0, v.z))
+            && v.length() > 0.0
+        {
+            return v.normalize();
         }
     }
     Vec3::new(random_angle.cos(), 0.0, random_angle.sin())

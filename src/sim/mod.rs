@@ -532,7 +532,12 @@ fn start_attempt(
     let jitter = if misfire {
         Vec3::ZERO
     } else {
-        geometry::jitter_direction(&s.theme.rotat_sym, rot, angle) * s.jitter_magnitude()
+        let vertical = match s.scene.jitter.vertical_axis {
+            crate::scene::VerticalAxisJitter::Random => None,
+            crate::scene::VerticalAxisJitter::Along(v) => Some(Vec3::from_array(v)),
+        };
+        geometry::jitter_direction_with(&s.theme.rotat_sym, rot, angle, vertical)
+            * s.jitter_magnitude()
     };
     transform.translation = if misfire {
         misfire_position(s, intended, rot)
