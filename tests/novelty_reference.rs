@@ -1,5 +1,6 @@
 //! End-to-end checks on the real VoxSim logs of dataset 122521 (reference data read from
-//! `../shared/voxsim-reference/`; every test skips, saying so, where that folder is absent).
+//! `../shared/voxsim-reference/`; every test fails, saying where it looked, when that folder
+//! is absent: CI always has it, and a skipped check must not pass).
 
 use std::path::PathBuf;
 
@@ -9,15 +10,15 @@ use stackplay::dataset::voxsim::{export_voxsim, import_voxsim, import_voxsim_to}
 use stackplay::novelty::encode::FeatureSet;
 use stackplay::novelty::experiment::{ExperimentSpec, PAPER_SUITE, paper_suite, run_experiment};
 
-/// The folder with the 122521 files, or `None` (and a message) when it is absent.
-fn reference_dir() -> Option<PathBuf> {
+/// The folder with the 122521 files; fails the test with a clear message when it is absent.
+fn reference_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
-    if dir.join("122521-2cubes.csv").exists() {
-        Some(dir)
-    } else {
-        eprintln!("skipped: reference data not found at {}", dir.display());
-        None
-    }
+    assert!(
+        dir.join("122521-2cubes.csv").exists(),
+        "the VoxSim reference logs are not at {} (put the project's shared/ folder beside the checkout)",
+        dir.display()
+    );
+    dir
 }
 
 fn temp(tag: &str) -> PathBuf {
@@ -35,7 +36,7 @@ const EXACT_FIRST: [[f64; 5]; 5] = [
 
 #[test]
 fn cca_on_122521_matches_the_exact_table() {
-    let Some(dir) = reference_dir() else { return };
+    let dir = reference_dir();
     let ds = import_voxsim(&dir, "122521").expect("import");
     let t = cca_table(&ds, 1000, 2).expect("cca");
     for (i, expected_row) in EXACT_FIRST.iter().enumerate() {
@@ -60,7 +61,7 @@ fn cca_on_122521_matches_the_exact_table() {
 
 #[test]
 fn import_export_round_trip_on_122521() {
-    let Some(dir) = reference_dir() else { return };
+    let dir = reference_dir();
     let out = temp("rt");
     let ds = import_voxsim_to(&dir, "122521", &out.join("ds")).expect("import");
     let rows: Vec<usize> = ds.objects.iter().map(|o| o.records.len()).collect();
@@ -79,7 +80,7 @@ fn import_export_round_trip_on_122521() {
 /// to run, so this checks the method, not one lucky draw.
 #[test]
 fn reference_protocol_reproduces_experiments_a_to_h() {
-    let Some(dir) = reference_dir() else { return };
+    let dir = reference_dir();
     let ds = import_voxsim(&dir, "122521").expect("import");
     let mut template = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
     template.threshold = 20.0;
