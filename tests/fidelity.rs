@@ -4,35 +4,12 @@
 //! the small cube novel. And the behavioural fingerprint, with its bad input refused.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+
+mod common;
+use common::{ok, s, stackplay};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("stackplay-fid-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn stackplay(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stackplay"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run stackplay")
-}
-
-fn ok(args: &[&str]) -> Vec<u8> {
-    let o = stackplay(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o.stdout
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf8")
+    common::tmp("fid", name)
 }
 
 /// The imprecise policy's evaluation of `steps` timesteps per object on `scene`.

@@ -5,37 +5,16 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{ok, s, stackplay};
+
+fn tmp(name: &str) -> PathBuf {
+    common::tmp("rec", name)
+}
+
 use rerun::external::re_entity_db::EntityDb;
 use rerun::external::re_log_encoding::DecoderApp;
 use rerun::{EntityPath, StoreKind};
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("stackplay-rec-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn stackplay(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stackplay"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run stackplay")
-}
-
-fn ok(args: &[&str]) {
-    let o = stackplay(args);
-    assert!(
-        o.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf8 path")
-}
 
 /// A recording as the viewer would load it: its data store and whether a blueprint came with it.
 struct Loaded {
