@@ -101,6 +101,7 @@ fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
             ClickAction(500.0, 500.0),
             ClickAction(800.0, 500.0),
             ClickScreen(1000.0, 2.0),
+            ClickScreen(640.0, 400.0),
             Screenshot("shot.png"),
             FastForward(true),
             PlayPolicy("random"),
@@ -119,14 +120,23 @@ fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
     let person: Vec<_> = all.iter().filter(|a| a["by"] == "person").collect();
     assert_eq!(
         person.len(),
-        2,
-        "two clicks on the scene, one on the sky: {stats}\n{err}"
+        3,
+        "three clicks on the scene, one on the sky: {stats}\n{err}"
     );
     let outcome = |i: usize| person[i]["outcome"].as_str().unwrap_or("");
     assert_eq!((outcome(0), outcome(1)), ("stacked", "missed"), "{stats}");
     assert!(person.iter().all(|a| a["object"] == "cube"));
     assert_eq!(person[0]["reward"], 1000.0);
     assert_eq!(person[0]["action"], serde_json::json!([500.0, 500.0]));
+    // The click at the window's centre went through the ray cast: the camera looks at the
+    // ground between the theme's home and the destination, so it aims short of the cube.
+    let ray = person[2]["action"].as_array().expect("action");
+    let x = ray[0].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (0.0..450.0).contains(&x),
+        "the centre click aimed at {ray:?}"
+    );
+    assert_eq!(outcome(2), "missed", "{stats}");
     let scripted = all.iter().filter(|a| a["by"] == "scripted").count();
     assert!(
         scripted > 10,

@@ -290,6 +290,12 @@ fn hud_ui(ctx: &egui::Context, v: &View) {
                     v.cycle.attempt()
                 ));
                 ui.label(format!("reward   {cum}"));
+                if let Some(aim) = &s.aim {
+                    ui.label(format!(
+                        "aiming   ({:.1}, {:.1})",
+                        aim.action[0], aim.action[1]
+                    ));
+                }
                 ui.label(format!("sim time {:.2} s", v.clock.seconds()));
                 ui.label(format!(
                     "speed    {sim_per_wall:.2}× real time, {} steps/frame, {:.0} fps",
