@@ -336,6 +336,8 @@ impl SceneFile {
             ("physics.angular_damping", p.angular_damping),
             ("physics.linear_damping", p.linear_damping),
             ("place_gap", self.place_gap),
+            ("noise.observation_sd", self.noise.observation_sd),
+            ("noise.placement_sd", self.noise.placement_sd),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ConfigError::invalid(
@@ -346,18 +348,6 @@ impl SceneFile {
             }
         }
         let n = &self.noise;
-        for (field, v) in [
-            ("noise.observation_sd", n.observation_sd),
-            ("noise.placement_sd", n.placement_sd),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::invalid(
-                    path,
-                    field,
-                    format!("must be a finite number >= 0, got {v}"),
-                ));
-            }
-        }
         if !(0.0..=1.0).contains(&n.voxsim_misfire) {
             return Err(ConfigError::invalid(
                 path,

@@ -55,11 +55,7 @@ pub fn gui(args: GuiArgs) -> Result<std::process::ExitCode> {
         None => Vec::new(),
     };
     let recorder = args.rerun.open("stackplay gui")?;
-    let hooks = recorder
-        .as_ref()
-        .map_or_else(stackplay::env::EnvHooks::none, |r| {
-            r.env_hooks(stackplay::recording::Context::Run)
-        });
+    let hooks = stackplay::recording::hooks(recorder.as_ref(), stackplay::recording::Context::Run);
     let options = stackplay::gui::GuiOptions {
         scene,
         object: args.object,

@@ -65,9 +65,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
     };
     let plan = TrainPlan::new(&scene, &args.preset, algorithm, args.steps)?;
     let recorder = args.rerun.open("stackplay train")?;
-    let hooks = recorder
-        .as_ref()
-        .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Train));
+    let hooks = stackplay::recording::hooks(recorder.as_ref(), RecContext::Train);
     let stop = StopSignal::ctrl_c()?;
     let bar = Bar::new(
         plan.steps,
@@ -232,9 +230,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     }
     let policy = ScenePolicy::load(&args.policy, &scene)?;
     let recorder = args.rerun.open("stackplay eval")?;
-    let hooks = recorder
-        .as_ref()
-        .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Eval));
+    let hooks = stackplay::recording::hooks(recorder.as_ref(), RecContext::Eval);
     let stop = StopSignal::ctrl_c()?;
     let bar = Bar::new(
         (args.steps * objects.len()) as u64,

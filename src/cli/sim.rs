@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::dataset::io::records_to_csv;
-use stackplay::env::{EnvHooks, RunSpec, run_episodes};
+use stackplay::env::{RunSpec, run_episodes};
 use stackplay::observe::Observers;
 use stackplay::recording::Context as RecContext;
 use stackplay::scene::Scene;
@@ -78,9 +78,7 @@ pub fn run(args: RunArgs) -> Result<()> {
     };
     let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
     let recorder = args.rerun.open("stackplay run")?;
-    let hooks = recorder
-        .as_ref()
-        .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Run));
+    let hooks = stackplay::recording::hooks(recorder.as_ref(), RecContext::Run);
     let bar = Bar::new(
         u64::from(args.episodes),
         args.quiet || args.json,
@@ -194,11 +192,7 @@ pub struct BenchSimArgs {
 pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let recorder = args.rerun.open("stackplay bench sim")?;
-    let hooks = || {
-        recorder
-            .as_ref()
-            .map_or_else(EnvHooks::none, |r| r.env_hooks(RecContext::Run))
-    };
+    let hooks = || stackplay::recording::hooks(recorder.as_ref(), RecContext::Run);
     let b = stackplay::sim::bench::bench_sim(&scene, args.episodes, &hooks)?;
     super::finish_recording(recorder)?;
     let (rows, all) = (&b.objects, b.threads_all);

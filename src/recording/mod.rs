@@ -125,6 +125,11 @@ pub struct Recorder {
     inner: Arc<Inner>,
 }
 
+/// The hooks that record a run's environments, or none when there is no recorder.
+pub fn hooks(recorder: Option<&Recorder>, context: Context) -> EnvHooks {
+    recorder.map_or_else(EnvHooks::none, |r| r.env_hooks(context))
+}
+
 /// An example of a viewer URL, for messages.
 pub const EXAMPLE_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
 
