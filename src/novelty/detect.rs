@@ -40,7 +40,7 @@ pub struct NoveltyParams {
     pub robust: bool,
 }
 
-/// Why a known class was degenerate for a test (the robust protocol's remedy applied).
+/// Why a known class was degenerate for a test (where the robust protocol applies its remedy).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Degenerate {
@@ -103,7 +103,8 @@ pub struct Judgement {
     pub dissimilarity: f64,
     /// The verdict.
     pub novel: bool,
-    /// Set when the known class was degenerate and the robust remedy applied.
+    /// Set when the known class was degenerate (in every protocol; only the robust one
+    /// applies its remedy).
     pub degenerate: Option<Degenerate>,
 }
 
@@ -193,13 +194,14 @@ pub fn judge_with_floor(
 ) -> Judgement {
     let (mu_s, mut sigma_s) = column_mean_std(known, dim);
     let mut degenerate = None;
-    if p.robust
-        && let Some(floor) = spread_floor
-        && norm(&sigma_s) <= NO_SPREAD * norm(&mu_s).max(1e-12)
-        && norm(floor) > norm(&sigma_s)
-    {
-        sigma_s = floor.to_vec();
+    if norm(&sigma_s) <= NO_SPREAD * norm(&mu_s).max(1e-12) {
         degenerate = Some(Degenerate::NoSpread);
+        if p.robust
+            && let Some(floor) = spread_floor
+            && norm(floor) > norm(&sigma_s)
+        {
+            sigma_s = floor.to_vec();
+        }
     }
     let (mu_n, _) = column_mean_std(candidate, dim);
     let shifted: Vec<f64> = mu_s.iter().zip(&sigma_s).map(|(m, s)| m + s).collect();
@@ -216,9 +218,11 @@ pub fn judge_with_floor(
     let n_out = pruned_outliers(&rho(candidate), p);
     let mut sum_s: f64 = s_out.iter().sum();
     let sum_n: f64 = n_out.iter().sum();
-    if p.robust && sum_s <= 0.0 {
-        sum_s = p.outlier_rho;
+    if sum_s <= 0.0 {
         degenerate = degenerate.or(Some(Degenerate::NoOutliers));
+        if p.robust {
+            sum_s = p.outlier_rho;
+        }
     }
     let outlier_ratio = if sum_s > 0.0 {
         sum_n / sum_s

@@ -793,10 +793,8 @@ fn rep_report<'a>(
 fn degenerate_classes(outcomes: &[RepOutcome], classes: &[String]) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for (s, j) in outcomes.iter().flat_map(|r| &r.judgements) {
-        let degenerate =
-            j.degenerate.is_some() || (j.outlier_ratio.is_infinite() || j.base <= 1e-12);
         let name = &classes[*s as usize];
-        if degenerate && !out.contains(name) {
+        if j.degenerate.is_some() && !out.contains(name) {
             out.push(name.clone());
         }
     }
