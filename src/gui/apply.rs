@@ -7,10 +7,10 @@ use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy::window::PrimaryWindow;
 use bevy_rapier3d::prelude::{QueryFilter, RapierConfiguration, ReadRapierContext};
 
+use super::Speed;
 use super::command::UiCommand;
 use super::session::{Actor, Player, Session};
 use super::view::Orbit;
-use super::{Speed, Stats};
 use crate::agents::scripted::Scripted;
 use crate::agents::stacking::ScenePolicy;
 use crate::scene::SceneFile;
@@ -58,7 +58,6 @@ fn apply(world: &mut World, command: UiCommand) {
             let speed = s.clamp(0.1, 1.0);
             world.resource_mut::<Speed>().0 = speed;
             world.resource_mut::<SimRate>().mode = SimMode::RealTime { speed };
-            world.resource_mut::<Session>().aim_s = 0.4;
         }
         UiCommand::FastForward(on) => fast_forward(world, on),
         UiCommand::PlayPolicy(p) => play(world, &p),
@@ -86,8 +85,8 @@ fn apply(world: &mut World, command: UiCommand) {
         }
         UiCommand::EditScene(file) => edit_scene(world, *file),
         UiCommand::WaitFrames(_) => {}
+        // The stats file is written once, as the app exits (`write_stats_on_exit`).
         UiCommand::Quit => {
-            world.resource::<Stats>().write_now(world);
             world.write_message(AppExit::Success);
         }
     }
@@ -102,7 +101,6 @@ fn fast_forward(world: &mut World, on: bool) {
     } else {
         SimMode::RealTime { speed }
     };
-    world.resource_mut::<Session>().aim_s = if on { 0.0 } else { 0.4 };
 }
 
 fn select_object(world: &mut World, name: &str) {

@@ -99,8 +99,8 @@ impl Stats {
         })
     }
 
-    /// Writes the stats file now, if one was asked for.
-    pub fn write_now(&self, world: &World) {
+    /// Writes the stats file, if one was asked for.
+    fn write(&self, world: &World) {
         let Some(path) = &self.path else {
             return;
         };
@@ -119,13 +119,13 @@ fn count_frames(time: Res<Time<Real>>, mut stats: ResMut<Stats>) {
 fn drive_session(
     mut session: ResMut<Session>,
     mut cycle: ResMut<AttemptCycle>,
-    settings: Res<SimSettings>,
-    clock: Res<SimClock>,
+    (settings, clock, rate): (Res<SimSettings>, Res<SimClock>, Res<SimRate>),
     mut last_steps: Local<u64>,
 ) {
     let dt = (clock.steps - *last_steps) as f32 * clock.dt;
     *last_steps = clock.steps;
-    session.advance(&mut cycle, &settings, dt);
+    let fast = matches!(rate.mode, SimMode::FastForward { .. });
+    session.advance(&mut cycle, &settings, dt, fast);
 }
 
 /// Takes what the attempt cycle published this frame.
@@ -204,7 +204,7 @@ fn run_script(
 fn write_stats_on_exit(world: &mut World, mut cursor: Local<MessageCursor<AppExit>>) {
     let exiting = cursor.read(world.resource::<Messages<AppExit>>()).count() > 0;
     if exiting && !world.resource::<Stats>().frame_ms.is_empty() {
-        world.resource::<Stats>().write_now(world);
+        world.resource::<Stats>().write(world);
     }
 }
 

@@ -147,22 +147,28 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
             out.push(UiCommand::StopPolicy);
         }
     });
-    ui.horizontal(|ui| {
-        ui.add(
-            egui::TextEdit::singleline(&mut state.policy_dir)
-                .hint_text("policy directory")
-                .desired_width(170.0),
-        );
-        if ui.button("Play").clicked() && !state.policy_dir.is_empty() {
-            out.push(UiCommand::PlayPolicy(state.policy_dir.clone()));
-        }
-    });
+    if let Some(p) = path_field_ui(ui, &mut state.policy_dir, "policy directory", "Play") {
+        out.push(UiCommand::PlayPolicy(p));
+    }
     if ui.button("Reset camera (R)").clicked() {
         out.push(UiCommand::ResetCamera);
     }
     if let Some(h) = &v.session.hint {
         ui.colored_label(egui::Color32::from_rgb(255, 200, 80), h);
     }
+}
+
+/// A path field with a button; the path when the button is pressed on a non-empty field.
+fn path_field_ui(ui: &mut egui::Ui, text: &mut String, hint: &str, button: &str) -> Option<String> {
+    ui.horizontal(|ui| {
+        ui.add(
+            egui::TextEdit::singleline(text)
+                .hint_text(hint)
+                .desired_width(170.0),
+        );
+        (ui.button(button).clicked() && !text.is_empty()).then(|| text.clone())
+    })
+    .inner
 }
 
 fn drag(ui: &mut egui::Ui, label: &str, value: &mut f32, speed: f64) {
@@ -215,16 +221,14 @@ fn scene_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Vec<U
                 *form = v.settings.scene.clone();
             }
         });
-        ui.horizontal(|ui| {
-            ui.add(
-                egui::TextEdit::singleline(&mut state.scene_path)
-                    .hint_text("scenes/mine.ron")
-                    .desired_width(170.0),
-            );
-            if ui.button("Save as scene").clicked() && !state.scene_path.is_empty() {
-                out.push(UiCommand::SaveScene(state.scene_path.clone()));
-            }
-        });
+        if let Some(p) = path_field_ui(
+            ui,
+            &mut state.scene_path,
+            "scenes/mine.ron",
+            "Save as scene",
+        ) {
+            out.push(UiCommand::SaveScene(p));
+        }
     });
 }
 
@@ -241,16 +245,14 @@ fn attempts_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
         "This session: {} attempts",
         v.session.attempts.len()
     ));
-    ui.horizontal(|ui| {
-        ui.add(
-            egui::TextEdit::singleline(&mut state.save_dir)
-                .hint_text("recordings/my-play")
-                .desired_width(170.0),
-        );
-        if ui.button("Save as dataset").clicked() && !state.save_dir.is_empty() {
-            out.push(UiCommand::SaveAttempts(state.save_dir.clone()));
-        }
-    });
+    if let Some(p) = path_field_ui(
+        ui,
+        &mut state.save_dir,
+        "recordings/my-play",
+        "Save as dataset",
+    ) {
+        out.push(UiCommand::SaveAttempts(p));
+    }
     egui::Grid::new("attempts").striped(true).show(ui, |ui| {
         for h in ["who", "object", "ep", "action", "outcome", "reward"] {
             ui.strong(h);

@@ -90,9 +90,10 @@ pub struct Session {
     obs: [f32; 3],
     /// A short message for the person (a click that hit nothing, an error).
     pub hint: Option<String>,
-    /// Simulated seconds an aim is shown before release (none in fast-forward).
-    pub aim_s: f32,
 }
+
+/// Simulated seconds an aim is shown before release (none in fast-forward).
+pub const AIM_S: f32 = 0.4;
 
 impl Session {
     /// A fresh session on `scene` seeded `seed`.
@@ -109,7 +110,6 @@ impl Session {
             next_episode: 0,
             obs: INITIAL_OBS,
             hint: None,
-            aim_s: 0.4,
         }
     }
 
@@ -121,7 +121,7 @@ impl Session {
                 self.aim = Some(Aim {
                     action,
                     by,
-                    left_s: self.aim_s,
+                    left_s: AIM_S,
                 });
             }
             Err(e) => self.hint = Some(format!("not an action: {e}")),
@@ -169,9 +169,16 @@ impl Session {
         }
     }
 
-    /// Moves the cycle on: a new episode when one is needed, the aim's release when due,
-    /// the policy's next action. `dt_s` is the simulated time since the last frame.
-    pub fn advance(&mut self, cycle: &mut AttemptCycle, settings: &SimSettings, dt_s: f32) {
+    /// Moves the cycle on: a new episode when one is needed, the aim's release when due
+    /// (at once when `fast`), the policy's next action. `dt_s` is the simulated time since
+    /// the last frame.
+    pub fn advance(
+        &mut self,
+        cycle: &mut AttemptCycle,
+        settings: &SimSettings,
+        dt_s: f32,
+        fast: bool,
+    ) {
         if cycle.has_episode_request() {
             return;
         }
@@ -200,7 +207,7 @@ impl Session {
             return;
         };
         aim.left_s -= dt_s;
-        if aim.left_s > 0.0 {
+        if aim.left_s > 0.0 && !fast {
             return;
         }
         let (action, by) = (aim.action, aim.by);

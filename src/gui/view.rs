@@ -1,6 +1,8 @@
 //! The scene view: the sim's bodies meshed from their object files, lights with shadows,
 //! a ground grid, the orbit camera, and what an attempt shows (target, jitter arrow).
 
+use std::f32::consts::FRAC_PI_2;
+
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
@@ -231,8 +233,6 @@ fn draw_markers(mut gizmos: Gizmos, session: Res<Session>, settings: Res<SimSett
         }
     }
 }
-
-use std::f32::consts::FRAC_PI_2;
 
 /// Turns the sun's shadows on or off (software renderers draw far faster without them).
 pub fn set_shadows(world: &mut World, on: bool) {
