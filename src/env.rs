@@ -32,6 +32,8 @@ pub enum EnvError {
     Stuck(u32),
     #[error("environment worker thread stopped")]
     WorkerGone,
+    #[error("environment worker thread panicked: {0}")]
+    WorkerPanicked(String),
     #[error(transparent)]
     Config(#[from] crate::error::ConfigError),
     #[error("policy failed: {0}")]
@@ -366,6 +368,25 @@ enum Command {
 enum Reply {
     Reset([f32; 3]),
     Step(Box<Result<Step, EnvError>>),
+    /// The worker panicked (its message); it has stopped.
+    Panicked(String),
+}
+
+/// The message of a caught panic.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".to_owned())
+}
+
+/// What a worker's reply means when it is not the one expected.
+fn unexpected(reply: Result<Reply, mpsc::RecvError>) -> EnvError {
+    match reply {
+        Ok(Reply::Panicked(msg)) => EnvError::WorkerPanicked(msg),
+        _ => EnvError::WorkerGone,
+    }
 }
 
 /// k environments, each on its own thread, stepped together (for RL and batch evaluation).
@@ -389,15 +410,20 @@ impl VecStackEnv {
             let (tx_reply, rx_reply) = mpsc::channel::<Reply>();
             let (scene, theme, hooks) = (scene.clone(), theme.clone(), hooks.clone());
             handles.push(std::thread::spawn(move || {
-                let mut env = StackEnv::with_hooks(&scene, &theme, &hooks, i as u64);
-                for cmd in rx_cmd {
-                    let reply = match cmd {
-                        Command::Reset(seed) => Reply::Reset(env.reset(seed)),
-                        Command::Step(a) => Reply::Step(Box::new(env.step(a))),
-                    };
-                    if tx_reply.send(reply).is_err() {
-                        break;
+                let serve = std::panic::AssertUnwindSafe(|| {
+                    let mut env = StackEnv::with_hooks(&scene, &theme, &hooks, i as u64);
+                    for cmd in &rx_cmd {
+                        let reply = match cmd {
+                            Command::Reset(seed) => Reply::Reset(env.reset(seed)),
+                            Command::Step(a) => Reply::Step(Box::new(env.step(a))),
+                        };
+                        if tx_reply.send(reply).is_err() {
+                            break;
+                        }
                     }
+                });
+                if let Err(payload) = std::panic::catch_unwind(serve) {
+                    let _ = tx_reply.send(Reply::Panicked(panic_message(payload.as_ref())));
                 }
             }));
             workers.push((tx_cmd, rx_reply));
@@ -426,7 +452,7 @@ impl VecStackEnv {
             .take(seeds.len())
             .map(|(_, rx)| match rx.recv() {
                 Ok(Reply::Reset(obs)) => Ok(obs),
-                _ => Err(EnvError::WorkerGone),
+                other => Err(unexpected(other)),
             })
             .collect()
     }
@@ -442,9 +468,9 @@ impl VecStackEnv {
         self.workers
             .iter()
             .zip(sent)
-            .map(|((_, rx), ok)| match (ok, rx.recv()) {
-                (true, Ok(Reply::Step(r))) => *r,
-                _ => Err(EnvError::WorkerGone),
+            .map(|((_, rx), ok)| match rx.recv() {
+                Ok(Reply::Step(r)) if ok => *r,
+                other => Err(unexpected(other)),
             })
             .collect()
     }

@@ -2,7 +2,8 @@
 //! it behaves when the agent plays with it? A workbench for Krishnaswamy & Ghaffari (CogSci 2021).
 //!
 //! Data flow: objects and scenes (data files) -> the stacking world (`sim`, driven through
-//! `env`) -> attempt records (`dataset`) -> analysis and novelty detection.
+//! `env`) -> attempt records (`dataset`) -> analysis and novelty detection; `study` runs
+//! the whole pipeline as the paper did.
 
 pub mod agents;
 pub mod analysis;
@@ -19,3 +20,4 @@ pub mod recording;
 pub mod scene;
 pub mod seeds;
 pub mod sim;
+pub mod study;

@@ -37,6 +37,9 @@ enum Command {
     Novelty(cli::novelty::NoveltyArgs),
     /// How each object behaves, and how far that is from a reference dataset's behaviour.
     Fingerprint(cli::novelty::FingerprintArgs),
+    /// The whole study: train, evaluate, CCA, experiments A-H, a report with the paper's
+    /// tables and figures beside ours.
+    Paper(cli::paper::PaperArgs),
     /// Benchmarks (not tests): `bench sim`, `bench cnn`, `bench td3`.
     #[command(subcommand)]
     Bench(Bench),
@@ -78,6 +81,7 @@ fn main() -> std::process::ExitCode {
         Command::Cca(a) => cli::novelty::run_cca(&a),
         Command::Novelty(a) => cli::novelty::run_novelty(&a),
         Command::Fingerprint(a) => cli::novelty::run_fingerprint(&a),
+        Command::Paper(a) => cli::paper::paper(a),
         Command::Bench(Bench::Cnn(a)) => cli::novelty::run_bench_cnn(&a),
         Command::Bench(Bench::Sim(a)) => cli::sim::bench_sim(a),
         Command::Bench(Bench::Td3(a)) => cli::td3::run_bench_td3(a),

@@ -44,6 +44,14 @@ pub enum Report<'a> {
     },
     /// A novelty repetition finished: its verdicts and embeddings.
     NoveltyRep(&'a crate::novelty::experiment::RepReport<'a>),
+    /// A stage of a longer job began (`stackplay paper`): its name and its units of work
+    /// (training steps, attempts or classifier epochs, reported as they are done).
+    Stage {
+        /// What the stage does.
+        name: &'a str,
+        /// Units of work it reports.
+        units: u64,
+    },
 }
 
 /// Receives reports of long work and may ask it to stop.

@@ -8,7 +8,8 @@ use stackplay::analysis::cca::cca_table;
 use stackplay::dataset::Dataset;
 use stackplay::dataset::voxsim::{export_voxsim, import_voxsim, import_voxsim_to};
 use stackplay::novelty::encode::FeatureSet;
-use stackplay::novelty::experiment::{ExperimentSpec, PAPER_SUITE, paper_suite, run_experiment};
+use stackplay::novelty::experiment::{ExperimentSpec, run_experiment};
+use stackplay::novelty::suite::{Suite, suite_path};
 
 /// The folder with the 122521 files; fails the test with a clear message when it is absent.
 fn reference_dir() -> PathBuf {
@@ -87,16 +88,22 @@ fn reference_protocol_reproduces_experiments_a_to_h() {
     template.reps = 10;
     template.seed = 20211;
     let mut failures = Vec::new();
-    for (spec, entry) in paper_suite(&template).iter().zip(&PAPER_SUITE) {
+    let suite = Suite::load(&suite_path(
+        "paper",
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")),
+    ))
+    .expect("paper suite");
+    for (spec, entry) in suite.specs(&template).iter().zip(&suite.file.experiments) {
         let r = run_experiment(&ds, spec, &stackplay::observe::Silent).expect("experiment");
+        let notebook = entry.notebook_mean.expect("notebook mean");
         eprintln!(
             "{}: mean {:.2} (notebook {:.2}), dev {:.3}",
-            r.name, r.mean_accuracy, entry.notebook_mean, r.dev_accuracy
+            r.name, r.mean_accuracy, notebook, r.dev_accuracy
         );
-        if (r.mean_accuracy - entry.notebook_mean).abs() > 0.2 {
+        if (r.mean_accuracy - notebook).abs() > 0.2 {
             failures.push(format!(
                 "{}: {:.2} vs {:.2}",
-                r.name, r.mean_accuracy, entry.notebook_mean
+                r.name, r.mean_accuracy, notebook
             ));
         }
         if r.name == "A" && r.dev_accuracy < 0.95 {

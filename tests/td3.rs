@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use stackplay::agents::policy::{PolicyInfo, WEIGHTS_FILE};
+use stackplay::agents::policy::{PolicyInfo, StackingInfo, WEIGHTS_FILE};
 use stackplay::agents::td3::evaluate;
 use stackplay::agents::{
     AgentError, Environment, Pendulum, StandInEnv, Td3Config, Trainer, load_policy, load_trainer,
@@ -120,16 +120,26 @@ fn save_load_round_trip_gives_identical_actions() {
     let t = train(&mut StandInEnv::new(), &cfg, 250, 7, |_| {}).unwrap();
     let dir = tmp("roundtrip");
     let info = PolicyInfo {
-        preset: Some("accurate".into()),
-        scene_hash: Some("abc".into()),
-        ..Default::default()
+        stacking: Some(StackingInfo {
+            scene_file: "scenes/paper.ron".into(),
+            scene_name: "paper".into(),
+            scene_hash: "abc".into(),
+            preset: "accurate".into(),
+            theme: "cube".into(),
+            tremor: 30.0,
+            noise: Default::default(),
+        }),
     };
     let meta = save_trainer(&dir, &t, &info, false).unwrap();
     assert_eq!(meta.steps, 250);
     let p = load_policy(&dir, 3, 2).unwrap();
     assert_eq!(actions(|o| p.act(o)), actions(|o| t.agent().act(o)));
     assert_eq!(p.meta, meta);
-    assert_eq!(p.meta.info.preset.as_deref(), Some("accurate"));
+    let stacking = p.meta.info.stacking.as_ref().expect("stacking info");
+    assert_eq!(
+        (stacking.preset.as_str(), stacking.tremor),
+        ("accurate", 30.0)
+    );
     assert_eq!(p.meta.program_version, env!("CARGO_PKG_VERSION"));
     assert_eq!(p.meta.curve.running_mean_reward.len(), 250);
     let json: serde_json::Value =
@@ -342,4 +352,32 @@ fn presets_have_the_documented_values() {
     );
     let back: Td3Config = serde_json::from_str(&serde_json::to_string(&z).unwrap()).unwrap();
     assert_eq!(back, z);
+}
+
+#[test]
+fn a_policy_that_records_no_scene_or_has_an_old_format_is_refused() {
+    let t = train(&mut StandInEnv::new(), &Td3Config::td3(), 120, 1, |_| {}).unwrap();
+    let dir = tmp("untyped");
+    save_trainer(&dir, &t, &PolicyInfo::default(), false).unwrap();
+    let scene = stackplay::scene::Scene::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"),
+    )
+    .unwrap();
+    // no stacking provenance: refused, not run with the scene check silently off
+    let e = stackplay::agents::stacking::ScenePolicy::load(&dir, &scene)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("not a stacking policy"), "{e}");
+    // a policy.json of the earlier free-form layout is named as such
+    let path = dir.join("policy.json");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    v["format"] = 1.into();
+    std::fs::write(&path, serde_json::to_vec(&v).unwrap()).unwrap();
+    let e = load_policy(&dir, 3, 2).expect_err("refused").to_string();
+    assert!(
+        e.contains("policy format 1") && e.contains("train the policy again"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,8 +1,8 @@
 //! Policy directories: `weights.safetensors` (every network, Adam state), optional
 //! `replay.safetensors`, and `policy.json` (algorithm, hyperparameters, seed, steps, program
-//! version, training curve, sizes, free-form provenance). Written whole or not at all.
+//! version, training curve, sizes, what it was trained on). Written whole or not at all.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use candle_core::{DType, Device, Tensor};
@@ -19,20 +19,36 @@ pub const WEIGHTS_FILE: &str = "weights.safetensors";
 /// Name of the optional replay buffer file in a policy directory.
 pub const REPLAY_FILE: &str = "replay.safetensors";
 /// Version of the policy directory layout.
-pub const POLICY_FORMAT: u32 = 1;
+pub const POLICY_FORMAT: u32 = 2;
 
-/// Provenance the caller fills in (scene file and hash, preset); stored as given.
+/// What a stacking policy was trained on: everything that changes how it behaves when
+/// loaded again, as typed fields (a policy without them is refused, not run unchecked).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackingInfo {
+    /// The scene file.
+    pub scene_file: String,
+    /// The scene's name (its action space and optimum; checked on loading).
+    pub scene_name: String,
+    /// A hash of the scene file.
+    pub scene_hash: String,
+    /// The preset trained.
+    pub preset: String,
+    /// The object it learned to stack.
+    pub theme: String,
+    /// The hand tremor it acts with afterwards (action units).
+    pub tremor: f32,
+    /// The scene's noise models during training (observation noise reaches the policy).
+    pub noise: crate::scene::Noise,
+}
+
+/// Provenance of a policy: set for the stacking world; absent for other environments
+/// (the pendulum benchmark).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(deny_unknown_fields)]
 pub struct PolicyInfo {
-    /// The scene file the policy was trained on.
-    pub scene_file: Option<String>,
-    /// A hash of that scene file.
-    pub scene_hash: Option<String>,
-    /// The preset name (`accurate`, `imprecise`, ...).
-    pub preset: Option<String>,
-    /// Anything else worth recording.
-    pub extra: BTreeMap<String, serde_json::Value>,
+    /// What the stacking policy was trained on.
+    pub stacking: Option<StackingInfo>,
 }
 
 /// What `--resume` needs beyond the weights: optimiser steps and RNG positions.
@@ -210,14 +226,20 @@ impl LoadedPolicy {
 fn read_meta(dir: &Path) -> Result<PolicyMeta, AgentError> {
     let p = dir.join(POLICY_JSON);
     let bytes = std::fs::read(&p).map_err(|e| AgentError::io(&p, e))?;
-    let meta: PolicyMeta = serde_json::from_slice(&bytes)
+    let value: serde_json::Value = serde_json::from_slice(&bytes)
         .map_err(|e| AgentError::corrupt(&p, format!("policy.json: {e}")))?;
-    if meta.format != POLICY_FORMAT {
+    let format = value.get("format").and_then(serde_json::Value::as_u64);
+    if format != Some(u64::from(POLICY_FORMAT)) {
+        let found = format.map_or("none".to_owned(), |f| f.to_string());
         return Err(AgentError::corrupt(
             &p,
-            format!("unknown policy format {}", meta.format),
+            format!(
+                "policy format {found}; this program reads format {POLICY_FORMAT}: train the policy again"
+            ),
         ));
     }
+    let meta: PolicyMeta = serde_json::from_value(value)
+        .map_err(|e| AgentError::corrupt(&p, format!("policy.json: {e}")))?;
     meta.config
         .validate()
         .map_err(|e| AgentError::corrupt(&p, e.to_string()))?;

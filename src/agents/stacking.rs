@@ -183,6 +183,8 @@ pub enum StackingError {
     Agent(#[from] AgentError),
     #[error(transparent)]
     Env(#[from] EnvError),
+    #[error("{}: not a stacking policy (policy.json records no stacking scene)", .0.display())]
+    NotStacking(std::path::PathBuf),
     #[error("{}: the policy was trained on scene `{trained}`, not on this one (`{given}`); pass --scene {trained}", path.display())]
     OtherScene {
         path: std::path::PathBuf,
@@ -232,26 +234,18 @@ impl TrainPlan {
         })
     }
 
-    /// Provenance written into `policy.json`.
+    /// Provenance written into `policy.json`: what the policy was trained on.
     pub fn info(&self, scene: &Scene) -> crate::agents::policy::PolicyInfo {
-        let mut extra = std::collections::BTreeMap::new();
-        extra.insert(
-            "theme".to_owned(),
-            serde_json::Value::from(self.theme.pred.clone()),
-        );
-        extra.insert(
-            "tremor".to_owned(),
-            serde_json::Value::from(f64::from(self.tremor)),
-        );
-        extra.insert(
-            "scene_name".to_owned(),
-            serde_json::Value::from(scene.file.name.clone()),
-        );
         crate::agents::policy::PolicyInfo {
-            scene_file: Some(scene.path.display().to_string()),
-            scene_hash: Some(scene.hash.clone()),
-            preset: Some(self.preset.clone()),
-            extra,
+            stacking: Some(crate::agents::policy::StackingInfo {
+                scene_file: scene.path.display().to_string(),
+                scene_name: scene.file.name.clone(),
+                scene_hash: scene.hash.clone(),
+                preset: self.preset.clone(),
+                theme: self.theme.pred.clone(),
+                tremor: self.tremor,
+                noise: scene.file.noise,
+            }),
         }
     }
 }
@@ -270,32 +264,20 @@ impl ScenePolicy {
     /// policy trained on a scene with another action space.
     pub fn load(dir: &std::path::Path, scene: &Scene) -> Result<Self, StackingError> {
         let policy = crate::agents::policy::load_policy(dir, 3, 2)?;
-        let info = &policy.meta.info;
-        let trained_name = info
-            .extra
-            .get("scene_name")
-            .and_then(|v| v.as_str())
-            .unwrap_or_default();
-        let tremor = info
-            .extra
-            .get("tremor")
-            .and_then(serde_json::Value::as_f64)
-            .unwrap_or(0.0) as f32;
+        let Some(info) = policy.meta.info.stacking.clone() else {
+            return Err(StackingError::NotStacking(dir.to_path_buf()));
+        };
         // A policy learns where the optimum is: another action space is another task.
-        if !trained_name.is_empty() && trained_name != scene.file.name {
-            let trained = info
-                .scene_file
-                .clone()
-                .unwrap_or_else(|| trained_name.to_owned());
+        if info.scene_name != scene.file.name {
             return Err(StackingError::OtherScene {
                 path: dir.to_path_buf(),
-                trained,
+                trained: info.scene_file,
                 given: scene.path.display().to_string(),
             });
         }
         Ok(Self {
             policy,
-            tremor,
+            tremor: info.tremor,
             n: scene.file.action.n,
             obs_sd: scene.file.noise.observation_sd,
         })
@@ -375,6 +357,47 @@ pub fn evaluate_objects(
         })
         .collect();
     Ok(runs?)
+}
+
+/// The dataset of an evaluation: each object's records, with the scene, the policy and
+/// the seed as its provenance (what `stackplay eval` writes).
+pub fn evaluation_dataset(
+    scene: &Scene,
+    policy: &ScenePolicy,
+    policy_dir: &Path,
+    objects: &[ObjectDef],
+    runs: Vec<Vec<EpisodeRecord>>,
+    seed: u64,
+) -> Result<crate::dataset::Dataset, crate::dataset::DatasetError> {
+    let meta = &policy.policy.meta;
+    let field = |f: fn(&crate::agents::policy::StackingInfo) -> &str| {
+        meta.info.stacking.as_ref().map_or("?", f).to_owned()
+    };
+    let provenance = crate::dataset::Provenance {
+        source: "stackplay eval".to_owned(),
+        scene: Some(scene.path.display().to_string()),
+        policy: Some(policy_dir.display().to_string()),
+        seed: Some(seed),
+        notes: Some(format!(
+            "policy: {:?}, preset {}, trained {} steps with seed {} on scene {} ({}); tremor {} action units",
+            meta.algorithm,
+            field(|i| &i.preset),
+            meta.steps,
+            meta.seed,
+            field(|i| &i.scene_file),
+            field(|i| &i.scene_hash),
+            policy.tremor
+        )),
+    };
+    let parts = objects
+        .iter()
+        .zip(runs)
+        .map(|(o, rows)| crate::dataset::DatasetObject {
+            kind: o.kind.clone(),
+            ..crate::dataset::DatasetObject::new(o.pred.clone(), o.type_id, rows)
+        })
+        .collect();
+    crate::dataset::Dataset::new(provenance, parts)
 }
 
 /// A training run of a scene preset: where it saves, whether it continues a checkpoint.

@@ -985,3 +985,6 @@ pub fn evaluate(
     }
     Ok(returns)
 }
+
+#[cfg(test)]
+mod oracle;

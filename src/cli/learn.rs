@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use stackplay::agents::stacking::{
     REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate_objects,
-    train_preset,
+    evaluation_dataset, train_preset,
 };
 use stackplay::agents::td3::Algorithm;
 use stackplay::env::{EnvHooks, RunSpec, run_episodes};
@@ -249,31 +249,8 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     )?;
     drop(hooks);
     bar.bar.finish_and_clear();
-    let provenance = stackplay::dataset::Provenance {
-        source: "stackplay eval".to_owned(),
-        scene: Some(scene.path.display().to_string()),
-        policy: Some(args.policy.display().to_string()),
-        seed: Some(args.seed),
-        notes: Some(format!(
-            "policy: {:?}, preset {}, trained {} steps with seed {} on scene {} ({}); tremor {} action units",
-            policy.policy.meta.algorithm,
-            policy.policy.meta.info.preset.as_deref().unwrap_or("?"),
-            policy.policy.meta.steps,
-            policy.policy.meta.seed,
-            policy.policy.meta.info.scene_file.as_deref().unwrap_or("?"),
-            policy.policy.meta.info.scene_hash.as_deref().unwrap_or("?"),
-            policy.tremor
-        )),
-    };
-    let parts: Vec<_> = objects
-        .iter()
-        .zip(runs)
-        .map(|(o, rows)| stackplay::dataset::DatasetObject {
-            kind: o.kind.clone(),
-            ..stackplay::dataset::DatasetObject::new(o.pred.clone(), o.type_id, rows)
-        })
-        .collect();
-    let ds = stackplay::dataset::Dataset::create(&args.out, provenance, parts)?;
+    let ds = evaluation_dataset(&scene, &policy, &args.policy, &objects, runs, args.seed)?;
+    ds.write(&args.out)?;
     super::finish_recording(recorder)?;
     for o in &ds.objects {
         let s = stackplay::sim::summary::RunSummary::of(&o.name, &o.records);

@@ -3,6 +3,7 @@
 pub mod gui;
 pub mod learn;
 pub mod novelty;
+pub mod paper;
 pub mod sim;
 pub mod td3;
 
@@ -13,15 +14,27 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// The scene to use: the given path, else `scenes/paper.ron` in the working directory,
 /// else the one shipped beside the program's sources.
 pub fn scene_path(given: Option<&Path>) -> PathBuf {
-    if let Some(p) = given {
-        return p.to_path_buf();
+    match given {
+        Some(p) => p.to_path_buf(),
+        None => shipped(Path::new(stackplay::scene::DEFAULT_SCENE)),
     }
-    let local = PathBuf::from(stackplay::scene::DEFAULT_SCENE);
-    if local.exists() {
-        local
+}
+
+/// A project file by its path relative to the project root: in the working directory when
+/// it is there, else the one shipped beside the program's sources. Absolute paths and
+/// paths that exist are returned as they are.
+pub fn shipped(rel: &Path) -> PathBuf {
+    if rel.is_absolute() || rel.exists() {
+        rel.to_path_buf()
     } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(stackplay::scene::DEFAULT_SCENE)
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
     }
+}
+
+/// The suite `name` (`assets/suites/<name>.ron`) or the suite file at a `.ron` path.
+pub fn load_suite(name: &str) -> anyhow::Result<stackplay::novelty::suite::Suite> {
+    let path = shipped(&stackplay::novelty::suite::suite_path(name, Path::new("")));
+    Ok(stackplay::novelty::suite::Suite::load(&path)?)
 }
 
 /// A progress bar of `len` steps, hidden when `quiet`.

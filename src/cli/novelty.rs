@@ -12,9 +12,10 @@ use stackplay::dataset::voxsim::{export_voxsim, import_voxsim_to};
 use stackplay::novelty::bench::{BenchReport, bench_classifier};
 use stackplay::novelty::encode::FeatureSet;
 use stackplay::novelty::experiment::{
-    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, ExperimentSpec, PAPER_SUITE, Protocol,
-    paper_suite, run_experiment, write_outputs,
+    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, ExperimentSpec, Protocol, run_experiment,
+    write_outputs,
 };
+use stackplay::novelty::suite::Suite;
 
 /// `import-voxsim <dir> --prefix P --out <dataset>`: read original VoxSim CSVs into a dataset.
 #[derive(Debug, Clone, Args)]
@@ -125,13 +126,6 @@ pub fn run_cca(args: &CcaArgs) -> Result<()> {
     Ok(())
 }
 
-/// Named experiment suites.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Suite {
-    /// Experiments A-H of the paper.
-    Paper,
-}
-
 /// `novelty --dataset <dir> --known a,b ...` or `novelty --dataset <dir> --suite paper`.
 #[derive(Debug, Clone, Args)]
 pub struct NoveltyArgs {
@@ -141,9 +135,10 @@ pub struct NoveltyArgs {
     /// Known classes (object names), comma-separated.
     #[arg(long, value_delimiter = ',', required_unless_present = "suite")]
     pub known: Vec<String>,
-    /// Run a named suite instead of one experiment.
-    #[arg(long, value_enum, conflicts_with = "known")]
-    pub suite: Option<Suite>,
+    /// Run a suite instead of one experiment: a name in assets/suites/ (`paper`: the
+    /// paper's experiments A-H) or a suite file.
+    #[arg(long, conflicts_with = "known")]
+    pub suite: Option<String>,
     /// Features: all (19) or no-voxml (16).
     #[arg(long, default_value = "all")]
     pub features: FeatureSet,
@@ -189,8 +184,8 @@ pub struct NoveltyArgs {
 }
 
 impl NoveltyArgs {
-    /// The experiments these arguments describe.
-    pub fn specs(&self) -> Vec<ExperimentSpec> {
+    /// The experiments these arguments describe, and the suite they come from.
+    pub fn specs(&self) -> Result<(Vec<ExperimentSpec>, Option<Suite>)> {
         let mut base = ExperimentSpec::new(self.name.clone(), self.known.clone(), self.features);
         base.reps = self.reps;
         base.threshold = self.threshold.unwrap_or(DEFAULT_THRESHOLD);
@@ -201,9 +196,12 @@ impl NoveltyArgs {
         base.threads = self.threads;
         base.keep_embeddings = self.out.is_some();
         base.scored = (!self.scored.is_empty()).then(|| self.scored.clone());
-        match self.suite {
-            Some(Suite::Paper) => paper_suite(&base),
-            None => vec![base],
+        match &self.suite {
+            Some(name) => {
+                let suite = super::load_suite(name)?;
+                Ok((suite.specs(&base), Some(suite)))
+            }
+            None => Ok((vec![base], None)),
         }
     }
 }
@@ -303,6 +301,13 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
         let _ = writeln!(s, "    {name:w$} {}", cells.join(""));
     }
     let _ = writeln!(s, "  OOD scores (standardized inputs), mean over reps:");
+    if r.mahalanobis_identity_reps > 0 {
+        let _ = writeln!(
+            s,
+            "    note: in {} of {} repetitions the embeddings' covariance could not be inverted; mahalanobis is a Euclidean distance there",
+            r.mahalanobis_identity_reps, r.reps
+        );
+    }
     let _ = writeln!(s, "    positives: {}", r.ood_positives);
     let _ = writeln!(s, "    negatives: {}", r.ood_negatives);
     for (name, o) in &r.ood {
@@ -317,7 +322,7 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
 }
 
 /// The suite's summary table (one row per experiment, one column per scored object).
-pub fn format_suite(results: &[ExperimentResult]) -> String {
+pub fn format_suite(results: &[ExperimentResult], suite: &Suite) -> String {
     let mut s = String::new();
     let cols: Vec<String> = results
         .first()
@@ -344,10 +349,7 @@ pub fn format_suite(results: &[ExperimentResult]) -> String {
                 .map(|x| x.accuracy);
             let _ = write!(s, " {:>10}", acc.map_or("-".into(), |a| format!("{a:.1}")));
         }
-        let nb = PAPER_SUITE
-            .iter()
-            .find(|e| e.name == r.name)
-            .map(|e| e.notebook_mean);
+        let nb = suite.entry(&r.name).and_then(|e| e.notebook_mean);
         let _ = writeln!(
             s,
             " {:>6.2} {:>9} {:>6.3}",
@@ -362,7 +364,7 @@ pub fn format_suite(results: &[ExperimentResult]) -> String {
 /// Runs one experiment or a suite and prints the report (table or JSON).
 pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
     let ds = Dataset::load(&args.dataset)?;
-    let specs = args.specs();
+    let (specs, suite) = args.specs()?;
     let recorder = args.rerun.open("stackplay novelty")?;
     if let Some(r) = &recorder {
         r.log_dataset(&ds);
@@ -399,8 +401,8 @@ pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
     for r in &results {
         println!("{}", format_experiment(r));
     }
-    if results.len() > 1 {
-        print!("{}", format_suite(&results));
+    if let Some(suite) = &suite {
+        print!("{}", format_suite(&results, suite));
     }
     if let Some(dir) = &args.out {
         println!("embeddings and results written to {}", dir.display());
@@ -437,7 +439,13 @@ pub fn run_bench_cnn(args: &BenchCnnArgs) -> Result<()> {
     if args.after_td3 {
         stackplay::agents::bench::train_briefly()?;
     }
-    let r: BenchReport = bench_classifier(ds.as_ref(), args.runs)?;
+    let suite = super::load_suite("paper")?;
+    let spec = suite
+        .file
+        .experiments
+        .first()
+        .context("the paper suite is empty")?;
+    let r: BenchReport = bench_classifier(ds.as_ref(), spec, args.runs)?;
     if args.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {

@@ -7,8 +7,9 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use super::cnn::{Activation, Cnn, CnnShape, TrainConfig, with_threads};
-use super::encode::{Encoded, FeatureSet, Standardizer, encode_episodes};
-use super::experiment::{DEV_EPISODES, NoveltyError, PAPER_SUITE};
+use super::encode::{Encoded, Standardizer, encode_episodes};
+use super::experiment::{DEV_EPISODES, NoveltyError};
+use super::suite::SuiteEntry;
 use crate::dataset::Dataset;
 
 /// Benchmark results (JSON keys `median_s_1`, `median_s_all`, plus details).
@@ -55,14 +56,17 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// Experiment A's standardized training set from `ds`, or synthetic data of that shape.
-fn training_set(ds: Option<&Dataset>) -> Result<(Encoded, Vec<u32>, String), NoveltyError> {
-    let spec = &PAPER_SUITE[0];
+/// The standardized training set of experiment `spec` from `ds`, or synthetic data of
+/// that shape.
+fn training_set(
+    ds: Option<&Dataset>,
+    spec: &SuiteEntry,
+) -> Result<(Encoded, Vec<u32>, String), NoveltyError> {
     if let Some(ds) = ds {
         let mut parts = Vec::new();
-        for name in spec.known {
+        for name in &spec.known {
             let o = ds.object(name).ok_or_else(|| NoveltyError::UnknownObject {
-                name: (*name).to_owned(),
+                name: name.clone(),
                 available: ds.object_names().join(", "),
             })?;
             let e = encode_episodes(&o.records, spec.features).map_err(|source| {
@@ -110,10 +114,10 @@ fn training_set(ds: Option<&Dataset>) -> Result<(Encoded, Vec<u32>, String), Nov
 fn time_runs(
     x: &Encoded,
     labels: &[u32],
+    shape: CnnShape,
     threads: usize,
     runs: usize,
 ) -> Result<(Vec<f64>, Option<f64>), NoveltyError> {
-    let shape = CnnShape::new(x.width, FeatureSet::All.len(), 2)?;
     let cfg = TrainConfig::default();
     with_threads(threads, || {
         let mut times = Vec::with_capacity(runs);
@@ -134,12 +138,19 @@ fn time_runs(
     .map_err(|e| NoveltyError::Threads(e.to_string()))?
 }
 
-/// Trains experiment A's classifier `runs` times on one thread and on all cores.
-pub fn bench_classifier(ds: Option<&Dataset>, runs: usize) -> Result<BenchReport, NoveltyError> {
-    let (x, labels, data) = training_set(ds)?;
+/// Trains the classifier of experiment `spec` (the paper's A by default in the CLI)
+/// `runs` times on one thread and on all cores.
+pub fn bench_classifier(
+    ds: Option<&Dataset>,
+    spec: &SuiteEntry,
+    runs: usize,
+) -> Result<BenchReport, NoveltyError> {
+    let (x, labels, data) = training_set(ds, spec)?;
+    let classes = labels.iter().max().map_or(1, |m| *m as usize + 1);
+    let shape = CnnShape::new(x.width, spec.features.len(), classes)?;
     let threads_all = std::thread::available_parallelism().map_or(1, usize::from);
-    let (runs_1, cpu_per_wall_1) = time_runs(&x, &labels, 1, runs)?;
-    let (runs_all, cpu_per_wall_all) = time_runs(&x, &labels, threads_all, runs)?;
+    let (runs_1, cpu_per_wall_1) = time_runs(&x, &labels, shape, 1, runs)?;
+    let (runs_all, cpu_per_wall_all) = time_runs(&x, &labels, shape, threads_all, runs)?;
     Ok(BenchReport {
         median_s_1: median(&runs_1),
         median_s_all: median(&runs_all),

@@ -1217,10 +1217,13 @@ pub fn with_threads<R: Send>(
 }
 
 #[cfg(test)]
+mod oracle;
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
-    fn encoded(n: usize, width: usize, salt: usize) -> Encoded {
+    pub(super) fn encoded(n: usize, width: usize, salt: usize) -> Encoded {
         Encoded {
             width,
             data: (0..n * width)
@@ -1345,7 +1348,7 @@ mod tests {
     }
 
     /// Loss of `net` on a batch, and (with `grads`) its gradient by the hand-written pass.
-    fn loss(net: &Cnn, x: &Encoded, labels: &[u32], grads: Option<&mut [f32]>) -> f32 {
+    pub(super) fn loss(net: &Cnn, x: &Encoded, labels: &[u32], grads: Option<&mut [f32]>) -> f32 {
         let d = Dims::new(&net.shape);
         let mut w = Work::new(&d, x.len(), true);
         let mut win = vec![0.0; x.len() * d.used * d.c1];

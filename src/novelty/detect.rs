@@ -111,6 +111,15 @@ pub struct Judgement {
 /// A spread this small relative to the mean embedding counts as none.
 const NO_SPREAD: f64 = 1e-6;
 
+/// Cosine distances at or below this count as zero: the two means point the same way. It
+/// sits far above the rounding of a 64-d cosine in f64 (about 1e-16) and far below any
+/// difference the embeddings of two different batches show (1e-6 and up).
+pub const SAME_DIRECTION: f64 = 1e-12;
+
+/// Outlier rho values whose standard deviation is at or below this share of their mean
+/// are all equal, and their z-scores undefined.
+pub const EQUAL_OUTLIERS: f64 = 1e-12;
+
 /// 1 - cosine similarity; 0 for two zero vectors, 1 when exactly one is zero.
 pub fn cosine_distance(a: &[f64], b: &[f64]) -> f64 {
     let (mut dot, mut na, mut nb) = (0.0, 0.0, 0.0);
@@ -157,7 +166,7 @@ pub fn pruned_outliers(rhos: &[f64], p: &NoveltyParams) -> Vec<f64> {
     }
     let m = crate::analysis::stats::mean(&out);
     let sd = crate::analysis::stats::std_population(&out);
-    if sd == 0.0 || !sd.is_finite() {
+    if sd <= EQUAL_OUTLIERS * m.abs() || !sd.is_finite() {
         return if p.drop_undefined_z { Vec::new() } else { out };
     }
     out.into_iter()
@@ -229,12 +238,13 @@ pub fn judge_with_floor(
     } else {
         f64::INFINITY
     };
-    let mean_rho = cosine_distance(&mu_s, &mu_n) / base;
+    let cos = cosine_distance(&mu_s, &mu_n);
+    let mean_rho = cos / base;
     let dissimilarity = match p.score {
         ScoreFormula::Reference => outlier_ratio * mean_rho * sum_s,
         ScoreFormula::Paper => outlier_ratio * mean_rho / sum_s,
     };
-    let novel = if outlier_ratio.is_infinite() && mean_rho > 0.0 {
+    let novel = if outlier_ratio.is_infinite() && cos > SAME_DIRECTION {
         true
     } else {
         dissimilarity > p.threshold
@@ -359,5 +369,34 @@ mod tests {
         assert_eq!(kept.len(), 20);
         assert_eq!(majority(&[1, 0, 1, 0], 2), 0);
         assert_eq!(majority(&[1, 1, 0], 2), 1);
+    }
+
+    #[test]
+    fn means_count_as_different_only_beyond_the_stated_tolerance() {
+        // a uniform known class (no outliers: OR infinite) decides on the means' direction
+        let k = vec![1.0f32, 0.0, 1.0, 0.0];
+        let p = NoveltyParams::reference(20.0);
+        // 1e-7 rad apart: cosine distance 5e-15, below SAME_DIRECTION: the same direction
+        let near = vec![1.0f32, 1e-7, 1.0, 1e-7];
+        let cos = cosine_distance(&[1.0, 0.0], &[1.0, 1e-7]);
+        assert!(cos > 0.0 && cos <= SAME_DIRECTION, "{cos}");
+        assert!(!judge(&k, &near, 2, &p).novel);
+        // 1e-5 rad apart: cosine distance 5e-11, above it: novel
+        let apart = vec![1.0f32, 1e-5, 1.0, 1e-5];
+        assert!(cosine_distance(&[1.0, 0.0], &[1.0, 1e-5]) > SAME_DIRECTION);
+        assert!(judge(&k, &apart, 2, &p).novel);
+    }
+
+    #[test]
+    fn outliers_equal_up_to_rounding_have_undefined_z_scores() {
+        // three outliers equal but for the last bits of an f64: the reference drops them
+        let x = 2.0f64;
+        let rhos = [x, x * (1.0 + 1e-15), x * (1.0 - 1e-15)];
+        assert!(pruned_outliers(&rhos, &NoveltyParams::reference(1.0)).is_empty());
+        // clearly different outliers keep their z-scores
+        assert_eq!(
+            pruned_outliers(&[2.0, 2.1, 2.2], &NoveltyParams::reference(1.0)).len(),
+            3
+        );
     }
 }

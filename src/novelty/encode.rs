@@ -13,8 +13,9 @@ pub enum EncodeError {
     EpisodeTooLong { episode: u32, rows: usize },
 }
 
-/// Which record columns the classifier sees.
+/// Which record columns the classifier sees; written and read as `"all"` or `"no-voxml"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String")]
 pub enum FeatureSet {
     /// The 19 features: rotation before .. jitter, observation .. cumulative mean reward.
     #[serde(rename = "all")]
@@ -54,6 +55,13 @@ impl FeatureSet {
             FeatureSet::All => "all",
             FeatureSet::NoVoxml => "no-voxml",
         }
+    }
+}
+
+impl TryFrom<String> for FeatureSet {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
     }
 }
 

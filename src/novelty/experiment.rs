@@ -26,8 +26,8 @@ pub const DEV_EPISODES: usize = 10;
 
 /// Which variant of the method to run (see `DESIGN.md`, "Where the paper's text and its
 /// reference notebooks differ").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase", try_from = "String")]
 pub enum Protocol {
     /// The notebooks: tanh, batches of 100 in order (last partial dropped), embeddings of
     /// the raw inputs (votes from standardized ones), undefined z-scores drop outliers,
@@ -36,10 +36,11 @@ pub enum Protocol {
     /// The paper's text: ReLU, shuffled batches of 10 episodes, standardized inputs for
     /// votes and embeddings, outliers kept when z is undefined, `D = OR x cos / (base x sum rho_S)`.
     Paper,
-    /// The notebooks' method with a remedy for degenerate known classes: a class whose
+    /// The notebooks' method with a remedy for degenerate known classes (a class whose
     /// embeddings have no spread takes the known classes' mean within-class spread, and one
     /// without outliers the smallest outlier mass it could have shown; each case is reported
-    /// (`degenerate`).
+    /// as `degenerate`), and its batches of 100 shuffled every epoch so that every known
+    /// class is trained.
     Robust,
 }
 
@@ -55,8 +56,16 @@ impl Protocol {
     /// Training configuration for `epochs` epochs.
     pub fn train_config(self, epochs: usize) -> TrainConfig {
         match self {
-            Protocol::Reference | Protocol::Robust => TrainConfig {
+            Protocol::Reference => TrainConfig {
                 epochs,
+                ..TrainConfig::default()
+            },
+            // batches of 100 drawn in a fresh (seeded) order every epoch: in the notebooks'
+            // fixed order, with the last partial batch dropped, the last known class is
+            // barely trained when there are three or four
+            Protocol::Robust => TrainConfig {
+                epochs,
+                shuffle: true,
                 ..TrainConfig::default()
             },
             Protocol::Paper => TrainConfig {
@@ -80,6 +89,13 @@ impl Protocol {
             Protocol::Paper => NoveltyParams::paper(t),
             Protocol::Robust => NoveltyParams::robust(t),
         }
+    }
+}
+
+impl TryFrom<String> for Protocol {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
     }
 }
 
@@ -170,96 +186,6 @@ impl ExperimentSpec {
     }
 }
 
-/// One row of the paper's experiment table (data from the reference README).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SuiteEntry {
-    /// Experiment letter.
-    pub name: &'static str,
-    /// Known classes.
-    pub known: &'static [&'static str],
-    /// Feature set.
-    pub features: FeatureSet,
-    /// Mean accuracy the reference notebook reported (T = 20, dataset 122521).
-    pub notebook_mean: f64,
-}
-
-/// Candidates averaged in the paper's table.
-pub const PAPER_SUITE_SCORED: [&str; 3] = ["cylinder", "capsule", "small_cube"];
-
-/// Experiments A-H of the paper (the reference README's table).
-pub const PAPER_SUITE: [SuiteEntry; 8] = {
-    const CS: &[&str] = &["cube", "sphere"];
-    const CSY: &[&str] = &["cube", "sphere", "cylinder"];
-    const CSP: &[&str] = &["cube", "sphere", "capsule"];
-    const ALL4: &[&str] = &["cube", "sphere", "cylinder", "capsule"];
-    use FeatureSet::{All, NoVoxml};
-    [
-        SuiteEntry {
-            name: "A",
-            known: CS,
-            features: All,
-            notebook_mean: 0.83,
-        },
-        SuiteEntry {
-            name: "B",
-            known: CSY,
-            features: All,
-            notebook_mean: 1.00,
-        },
-        SuiteEntry {
-            name: "C",
-            known: CSP,
-            features: All,
-            notebook_mean: 0.67,
-        },
-        SuiteEntry {
-            name: "D",
-            known: ALL4,
-            features: All,
-            notebook_mean: 1.00,
-        },
-        SuiteEntry {
-            name: "E",
-            known: CS,
-            features: NoVoxml,
-            notebook_mean: 0.57,
-        },
-        SuiteEntry {
-            name: "F",
-            known: CSY,
-            features: NoVoxml,
-            notebook_mean: 0.80,
-        },
-        SuiteEntry {
-            name: "G",
-            known: CSP,
-            features: NoVoxml,
-            notebook_mean: 0.77,
-        },
-        SuiteEntry {
-            name: "H",
-            known: ALL4,
-            features: NoVoxml,
-            notebook_mean: 0.90,
-        },
-    ]
-};
-
-/// The suite as specs, each a copy of `template` with the entry's name, known classes,
-/// features and the paper's scored candidates.
-pub fn paper_suite(template: &ExperimentSpec) -> Vec<ExperimentSpec> {
-    PAPER_SUITE
-        .iter()
-        .map(|e| ExperimentSpec {
-            name: e.name.to_owned(),
-            known: e.known.iter().map(|s| (*s).to_owned()).collect(),
-            features: e.features,
-            scored: Some(PAPER_SUITE_SCORED.iter().map(|s| (*s).to_owned()).collect()),
-            ..template.clone()
-        })
-        .collect()
-}
-
 /// Experiment errors.
 #[derive(Debug, thiserror::Error)]
 pub enum NoveltyError {
@@ -295,6 +221,12 @@ pub enum NoveltyError {
     /// The observer asked to stop; nothing was written.
     #[error("stopped on request")]
     Stopped,
+    /// The results could not be written as JSON (nothing was written).
+    #[error("{}: cannot write the results as JSON: {msg}", path.display())]
+    Json {
+        path: std::path::PathBuf,
+        msg: String,
+    },
     /// Writing an output file failed.
     #[error("{path}: {source}")]
     Io {
@@ -405,6 +337,9 @@ pub struct ExperimentResult {
     /// OOD scores, in [`SCORE_NAMES`] order.
     #[serde(serialize_with = "ood_map")]
     pub ood: Vec<(String, OodResult)>,
+    /// Repetitions whose Mahalanobis score fell back to the identity (the embeddings'
+    /// covariance could not be inverted): there it is a Euclidean distance.
+    pub mahalanobis_identity_reps: usize,
     /// What the OOD positives were.
     pub ood_positives: String,
     /// What the OOD negatives were.
@@ -477,6 +412,7 @@ struct RepOutcome {
     confusion: Vec<Vec<usize>>,
     judgements: Vec<(u32, Judgement)>,
     ood: Vec<(Option<f64>, Option<f64>)>,
+    mahalanobis_identity: bool,
     embeddings: Vec<EmbeddingRow>,
 }
 
@@ -729,6 +665,7 @@ fn run_rep(
         confusion,
         judgements,
         ood,
+        mahalanobis_identity: model.identity_fallback,
         embeddings,
     };
     observer.report(&Report::NoveltyRep(&rep_report(ds, spec, p, rep, &outcome)));
@@ -942,6 +879,7 @@ pub fn run_experiment(
         degenerate: degenerate_classes(&outcomes, &classes),
         confusion: Confusion { classes, counts },
         ood,
+        mahalanobis_identity_reps: outcomes.iter().filter(|r| r.mahalanobis_identity).count(),
         ood_positives,
         ood_negatives,
         embeddings: outcomes.into_iter().flat_map(|r| r.embeddings).collect(),
@@ -972,18 +910,16 @@ pub fn embeddings_csv(result: &ExperimentResult) -> String {
 pub fn write_outputs(result: &ExperimentResult, dir: &Path) -> Result<(), NoveltyError> {
     let stem = crate::dataset::io::sanitize(&result.name);
     let csv_path = dir.join(format!("{stem}-embeddings.csv"));
-    crate::fsutil::write_file_atomic(&csv_path, embeddings_csv(result).as_bytes()).map_err(
-        |source| NoveltyError::Io {
-            path: csv_path,
-            source,
-        },
-    )?;
     let json_path = dir.join(format!("{stem}.json"));
-    let json = serde_json::to_string_pretty(result).unwrap_or_default();
-    crate::fsutil::write_file_atomic(&json_path, json.as_bytes()).map_err(|source| {
-        NoveltyError::Io {
-            path: json_path,
-            source,
-        }
-    })
+    // both are made before either is written, so a failure leaves neither
+    let json = serde_json::to_string_pretty(result).map_err(|e| NoveltyError::Json {
+        path: json_path.clone(),
+        msg: e.to_string(),
+    })?;
+    let csv = embeddings_csv(result);
+    for (path, text) in [(csv_path, csv), (json_path, json)] {
+        crate::fsutil::write_file_atomic(&path, text.as_bytes())
+            .map_err(|source| NoveltyError::Io { path, source })?;
+    }
+    Ok(())
 }

@@ -7,3 +7,4 @@ pub mod detect;
 pub mod encode;
 pub mod experiment;
 pub mod ood;
+pub mod suite;

@@ -22,6 +22,9 @@ pub struct OodModel {
     means: Vec<DVector<f64>>,
     precision: DMatrix<f64>,
     train_unit: Vec<Vec<f64>>,
+    /// The covariance could not be inverted and the Mahalanobis score fell back to the
+    /// identity (a Euclidean distance); reported with the results.
+    pub identity_fallback: bool,
 }
 
 fn unit(v: &[f32]) -> Vec<f64> {
@@ -66,15 +69,16 @@ impl OodModel {
         for i in 0..dim {
             cov[(i, i)] += lambda;
         }
-        let precision = cov
-            .clone()
-            .pseudo_inverse(1e-12)
-            .unwrap_or_else(|_| DMatrix::identity(dim, dim));
+        let (precision, identity_fallback) = match cov.clone().pseudo_inverse(1e-12) {
+            Ok(p) if p.iter().all(|v| v.is_finite()) => (p, false),
+            _ => (DMatrix::identity(dim, dim), true),
+        };
         Self {
             dim,
             means,
             precision,
             train_unit: embeddings.chunks(dim).map(unit).collect(),
+            identity_fallback,
         }
     }
 

@@ -1,0 +1,230 @@
+//! The study file (`studies/paper.ron`): which policies to train, what to evaluate, the
+//! novelty settings, the findings to judge and the paper's own numbers to compare with.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+use crate::novelty::experiment::Protocol;
+
+/// The study `stackplay paper` runs by default, relative to the project root.
+pub const DEFAULT_STUDY: &str = "studies/paper.ron";
+
+/// One policy of the study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolicySpec {
+    /// Its name (the policy's and dataset's folder).
+    pub name: String,
+    /// The scene file, relative to the study file.
+    pub scene: PathBuf,
+    /// The scene preset it is trained with.
+    pub preset: String,
+    /// Whether it plays with every theme object afterwards, giving a dataset.
+    pub evaluate: bool,
+}
+
+/// The reduced sizes of `--quick`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuickSizes {
+    /// Training timesteps of every policy.
+    pub train_steps: u64,
+    /// Evaluation timesteps per object.
+    pub timesteps: usize,
+    /// Novelty repetitions.
+    pub reps: usize,
+    /// Classifier epochs.
+    pub epochs: usize,
+}
+
+/// How a finding is judged from an experiment suite's accuracies.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Rule {
+    /// The object is found novel, in at least this share of repetitions, in every
+    /// experiment where its kind is not known.
+    NovelWhereUnknown { at_least: f64 },
+    /// The object is found known, in at least this share, in every experiment where its
+    /// kind is known.
+    KnownEverywhere { at_least: f64 },
+    /// Where the object is novel, its mean accuracy with the VoxML features is at least
+    /// `at_least` and at least its mean accuracy without them.
+    FeaturesHelp { at_least: f64 },
+}
+
+/// A finding of the paper, judged on our numbers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FindingSpec {
+    /// Its key in `summary.json`.
+    pub key: String,
+    /// The object it is about.
+    pub object: String,
+    /// How it is judged.
+    pub rule: Rule,
+}
+
+/// A square table of object pairs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairTable {
+    /// Row and column names.
+    pub objects: Vec<String>,
+    /// The values, row by row.
+    pub first: Vec<Vec<f64>>,
+}
+
+impl PairTable {
+    /// The value for the pair (a, b), where both are in the table.
+    pub fn get(&self, a: &str, b: &str) -> Option<f64> {
+        let i = self.objects.iter().position(|o| o == a)?;
+        let j = self.objects.iter().position(|o| o == b)?;
+        self.first.get(i)?.get(j).copied()
+    }
+}
+
+/// The contents of a study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFile {
+    /// Policies, trained in order.
+    pub policies: Vec<PolicySpec>,
+    /// Evaluation timesteps per object.
+    pub timesteps: usize,
+    /// Episodes of each policy's check (mean action error).
+    pub check_episodes: u32,
+    /// The experiment suite, relative to the study file.
+    pub suite: PathBuf,
+    /// Novelty repetitions.
+    pub reps: usize,
+    /// Threshold T.
+    pub threshold: f64,
+    /// Novelty protocol on our datasets.
+    pub protocol: Protocol,
+    /// Novelty protocol on imported VoxSim logs.
+    pub voxsim_protocol: Protocol,
+    /// Thresholds of the sweep, ascending.
+    pub sweep: Vec<f64>,
+    /// Sizes of `--quick`.
+    pub quick: QuickSizes,
+    /// Datasets (policy names) the findings are judged on.
+    pub findings_on: Vec<String>,
+    /// The findings.
+    pub findings: Vec<FindingSpec>,
+    /// The paper's Table 1.
+    pub paper_cca: PairTable,
+}
+
+/// A loaded, checked study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// Its contents.
+    pub file: StudyFile,
+}
+
+impl Study {
+    /// Reads and checks a study file: policies with unique names, sizes of at least 1,
+    /// ascending finite thresholds, findings judged on evaluated policies.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, e))?;
+        let file: StudyFile = ron::from_str(&text).map_err(|e| ConfigError::parse(path, &e))?;
+        check(path, &file)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+        })
+    }
+
+    /// A path of the study file, resolved against its folder.
+    pub fn resolve(&self, rel: &Path) -> PathBuf {
+        self.path.parent().unwrap_or(Path::new(".")).join(rel)
+    }
+}
+
+fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
+    let bad = |field: &str, problem: String| Err(ConfigError::invalid(path, field, problem));
+    for (i, p) in f.policies.iter().enumerate() {
+        if p.name.is_empty() || p.name.contains(['/', '\\']) || p.name.starts_with('.') {
+            return bad("policies", format!("{:?} is not a folder name", p.name));
+        }
+        if f.policies[..i].iter().any(|q| q.name == p.name) {
+            return bad("policies", format!("{:?} appears twice", p.name));
+        }
+    }
+    if !f.policies.iter().any(|p| p.evaluate) {
+        return bad("policies", "no policy is evaluated".to_owned());
+    }
+    let sizes = [
+        ("timesteps", f.timesteps),
+        ("reps", f.reps),
+        ("check_episodes", f.check_episodes as usize),
+        ("quick.timesteps", f.quick.timesteps),
+        ("quick.reps", f.quick.reps),
+        ("quick.epochs", f.quick.epochs),
+        ("quick.train_steps", f.quick.train_steps as usize),
+    ];
+    for (field, v) in sizes {
+        if v == 0 {
+            return bad(field, "must be at least 1".to_owned());
+        }
+    }
+    if !f.threshold.is_finite() || f.threshold < 0.0 {
+        return bad("threshold", format!("{} is not a threshold", f.threshold));
+    }
+    if f.sweep.is_empty()
+        || f.sweep.iter().any(|t| !t.is_finite() || *t <= 0.0)
+        || f.sweep.windows(2).any(|w| w[0] >= w[1])
+    {
+        return bad(
+            "sweep",
+            "needs positive finite thresholds in ascending order".to_owned(),
+        );
+    }
+    for name in &f.findings_on {
+        if !f.policies.iter().any(|p| p.evaluate && &p.name == name) {
+            return bad(
+                "findings_on",
+                format!("{name:?} is not an evaluated policy"),
+            );
+        }
+    }
+    let k = f.paper_cca.objects.len();
+    if f.paper_cca.first.len() != k || f.paper_cca.first.iter().any(|r| r.len() != k) {
+        return bad("paper_cca", format!("needs {k} rows of {k} values"));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_study_loads_and_its_paths_resolve() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let s = Study::load(&root.join(DEFAULT_STUDY)).expect("study");
+        for p in &s.file.policies {
+            assert!(s.resolve(&p.scene).exists(), "{}", p.scene.display());
+        }
+        assert!(s.resolve(&s.file.suite).exists());
+        assert_eq!(s.file.paper_cca.get("cube", "cube"), Some(1.0));
+    }
+
+    #[test]
+    fn a_study_with_unsorted_thresholds_is_refused_with_the_field_named() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let text = std::fs::read_to_string(root.join(DEFAULT_STUDY)).expect("read");
+        let broken = text.replacen("sweep: [1.0, 2.0", "sweep: [2.0, 1.0", 1);
+        assert_ne!(text, broken);
+        let dir = std::env::temp_dir().join(format!("study-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("broken.ron");
+        std::fs::write(&path, broken).expect("write");
+        let e = Study::load(&path).expect_err("unsorted").to_string();
+        assert!(e.contains("`sweep`") && e.contains("ascending"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1,0 +1,415 @@
+//! The study's stages, in order: train, evaluate, compare (CCA), detect novelty, import
+//! and compare with VoxSim, sweep the threshold, write the report. Everything is written
+//! into a hidden folder beside `out` that is renamed to `out` at the very end, so an
+//! interrupted or failed study leaves no `out` at all.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use super::plan::{PairTable, PolicySpec, Study};
+use super::summary::{
+    DatasetSummary, ExperimentSummary, PolicySummary, Summary, average_tables, judge_finding,
+    threshold_sweep,
+};
+use super::{StudyError, figures, report};
+use crate::agents::stacking::{
+    REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate_objects,
+    evaluation_dataset, train_preset,
+};
+use crate::agents::td3::Algorithm;
+use crate::dataset::Dataset;
+use crate::env::{RunSpec, run_episodes};
+use crate::novelty::encode::FeatureSet;
+use crate::novelty::experiment::{ExperimentResult, ExperimentSpec, Protocol, run_experiment};
+use crate::novelty::suite::Suite;
+use crate::observe::{Observer, Report};
+use crate::recording::{Context, Recorder};
+use crate::scene::Scene;
+
+/// How to run a study.
+#[derive(Debug, Clone)]
+pub struct StudyOptions {
+    /// The report folder to create (it must not exist).
+    pub out: PathBuf,
+    /// Seed of training, evaluation and the classifiers.
+    pub seed: u64,
+    /// Novelty repetitions (default: the study's, or its quick ones).
+    pub reps: Option<usize>,
+    /// The study's reduced sizes.
+    pub quick: bool,
+    /// A folder of original VoxSim CSV files to import and compare with.
+    pub voxsim: Option<PathBuf>,
+}
+
+/// The sizes a run uses.
+#[derive(Debug, Clone, Copy)]
+struct Sizes {
+    train_steps: Option<u64>,
+    timesteps: usize,
+    reps: usize,
+    epochs: usize,
+}
+
+/// What the stages produce, for the report and its figures.
+pub struct Outputs {
+    /// The summary.
+    pub summary: Summary,
+    /// Per policy: reward of each training episode.
+    pub training: Vec<(String, Vec<f64>)>,
+    /// Per evaluated dataset: the dataset.
+    pub datasets: Vec<(String, Dataset)>,
+    /// Per dataset: the suite's results.
+    pub results: Vec<(String, Vec<ExperimentResult>)>,
+    /// The suite.
+    pub suite: Suite,
+    /// The VoxSim dataset's name, with `--voxsim`.
+    pub voxsim: Option<String>,
+}
+
+/// Runs `study`, reporting stages and their work to `observer` (which can stop it), and
+/// returns the summary written to `<out>/summary.json`.
+pub fn run_study(
+    study: &Study,
+    opts: &StudyOptions,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+) -> Result<Summary, StudyError> {
+    let started = Instant::now();
+    if opts.out.exists() {
+        return Err(StudyError::Exists(opts.out.clone()));
+    }
+    let mut summary = None;
+    crate::fsutil::write_dir_atomic(&opts.out, |dir| {
+        summary = Some(stages(study, opts, recorder, observer, dir, started)?);
+        Ok::<(), StudyError>(())
+    })?;
+    summary.ok_or(StudyError::Stopped)
+}
+
+fn sizes(study: &Study, opts: &StudyOptions) -> Sizes {
+    let f = &study.file;
+    let base = if opts.quick {
+        Sizes {
+            train_steps: Some(f.quick.train_steps),
+            timesteps: f.quick.timesteps,
+            reps: f.quick.reps,
+            epochs: f.quick.epochs,
+        }
+    } else {
+        Sizes {
+            train_steps: None,
+            timesteps: f.timesteps,
+            reps: f.reps,
+            epochs: 500,
+        }
+    };
+    Sizes {
+        reps: opts.reps.unwrap_or(base.reps),
+        ..base
+    }
+}
+
+fn stage(observer: &dyn Observer, name: &str, units: u64) -> Result<(), StudyError> {
+    if observer.should_stop() {
+        return Err(StudyError::Stopped);
+    }
+    observer.report(&Report::Stage { name, units });
+    Ok(())
+}
+
+fn stages(
+    study: &Study,
+    opts: &StudyOptions,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+    dir: &Path,
+    started: Instant,
+) -> Result<Summary, StudyError> {
+    let sz = sizes(study, opts);
+    let suite = Suite::load(&study.resolve(&study.file.suite))?;
+    let voxsim = opts.voxsim.as_deref().map(import_voxsim_logs).transpose()?;
+    let mut policies = BTreeMap::new();
+    let mut training = Vec::new();
+    let mut datasets = Vec::new();
+    for p in &study.file.policies {
+        let scene = Scene::load(&study.resolve(&p.scene))?;
+        let (summary, curve) = train(study, p, &scene, opts, sz, dir, recorder, observer)?;
+        training.push((p.name.clone(), curve));
+        policies.insert(p.name.clone(), summary);
+        if p.evaluate {
+            let ds = evaluate(p, &scene, opts.seed, sz.timesteps, dir, recorder, observer)?;
+            datasets.push((p.name.clone(), ds));
+        }
+    }
+    let template = {
+        let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
+        t.reps = sz.reps;
+        t.epochs = sz.epochs;
+        t.threshold = study.file.threshold;
+        t.seed = opts.seed;
+        t
+    };
+    let mut summaries = BTreeMap::new();
+    let mut results = Vec::new();
+    let mut runs: Vec<(&str, &Dataset, Protocol, String)> = datasets
+        .iter()
+        .map(|(n, d)| (n.as_str(), d, study.file.protocol, format!("policy {n}")))
+        .collect();
+    if let Some((name, ds, dir)) = &voxsim {
+        let source = format!("VoxSim logs {}", dir.display());
+        runs.push((name.as_str(), ds, study.file.voxsim_protocol, source));
+    }
+    for (name, ds, protocol, source) in runs {
+        let spec = ExperimentSpec {
+            protocol,
+            ..template.clone()
+        };
+        let (s, r) = novelty(name, ds, &suite, &spec, recorder, observer)?;
+        summaries.insert(
+            name.to_owned(),
+            DatasetSummary {
+                source,
+                protocol,
+                ..s
+            },
+        );
+        results.push((name.to_owned(), r));
+    }
+    let ours: Vec<&PairTable> = datasets
+        .iter()
+        .filter_map(|(n, _)| summaries.get(n).map(|s| &s.cca))
+        .collect();
+    let cca_average = average_tables(&ours);
+    let mut fingerprints = BTreeMap::new();
+    if let Some((vname, vds, _)) = &voxsim {
+        for (n, ds) in &datasets {
+            let fp = crate::analysis::fingerprint::fingerprint((ds, n), &[], Some((vds, vname)))?;
+            fingerprints.insert(n.clone(), fp);
+        }
+    }
+    let threshold_sweep = results
+        .iter()
+        .map(|(n, rs)| {
+            let per: BTreeMap<String, Vec<[f64; 2]>> = rs
+                .iter()
+                .map(|r| (r.name.clone(), threshold_sweep(r, &study.file.sweep)))
+                .collect();
+            (n.clone(), per)
+        })
+        .collect();
+    let (findings, findings_per_dataset) = findings(study, &results);
+    let mut summary = Summary {
+        seconds: 0.0,
+        seed: opts.seed,
+        quick: opts.quick,
+        reps: sz.reps,
+        threshold: study.file.threshold,
+        policies,
+        datasets: summaries,
+        cca_average,
+        cca_paper: study.file.paper_cca.clone(),
+        threshold_sweep,
+        findings,
+        findings_per_dataset,
+        fingerprints,
+    };
+    stage(observer, "report", 1)?;
+    let mut outputs = Outputs {
+        summary: summary.clone(),
+        training,
+        datasets,
+        results,
+        suite,
+        voxsim: voxsim.map(|v| v.0),
+    };
+    let figs = figures::draw_all(&outputs, &dir.join("figures"))?;
+    summary.seconds = started.elapsed().as_secs_f64();
+    outputs.summary.seconds = summary.seconds;
+    let md = report::markdown(&outputs, &figs);
+    write(&dir.join("report.md"), md.as_bytes())?;
+    let json = serde_json::to_vec_pretty(&summary).map_err(StudyError::Json)?;
+    write(&dir.join("summary.json"), &json)?;
+    Ok(summary)
+}
+
+fn write(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
+    crate::fsutil::write_file_atomic(path, bytes).map_err(|e| StudyError::io(path, e))
+}
+
+fn import_voxsim_logs(dir: &Path) -> Result<(String, Dataset, PathBuf), StudyError> {
+    let prefix = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ds = crate::dataset::voxsim::import_voxsim(dir, &prefix)?;
+    if ds.objects.is_empty() {
+        return Err(StudyError::NoVoxsim(dir.to_path_buf()));
+    }
+    Ok((format!("voxsim-{prefix}"), ds, dir.to_path_buf()))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train(
+    study: &Study,
+    p: &PolicySpec,
+    scene: &Scene,
+    opts: &StudyOptions,
+    sz: Sizes,
+    dir: &Path,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+) -> Result<(PolicySummary, Vec<f64>), StudyError> {
+    let plan = TrainPlan::new(scene, &p.preset, Algorithm::Td3, sz.train_steps)?;
+    stage(observer, &format!("train {}", p.name), plan.steps)?;
+    let out = dir.join("policies").join(&p.name);
+    let hooks = crate::recording::hooks(recorder, Context::Train);
+    let job = TrainJob {
+        scene,
+        plan: &plan,
+        seed: opts.seed,
+        out: &out,
+        resume: false,
+        hooks: &hooks,
+    };
+    let meta = match train_preset(job, observer)? {
+        TrainOutcome::Finished(meta) => meta,
+        TrainOutcome::Stopped { .. } => return Err(StudyError::Stopped),
+    };
+    let curve: Vec<f64> = meta
+        .curve
+        .episode_rewards
+        .iter()
+        .map(|r| f64::from(*r / REWARD_SCALE))
+        .collect();
+    let last = &curve[curve.len().saturating_sub(20)..];
+    let policy = ScenePolicy::load(&out, scene)?;
+    let run = RunSpec {
+        scene,
+        theme: &plan.theme,
+        seed: opts.seed,
+        hooks: &hooks,
+    };
+    let episodes = study.file.check_episodes;
+    let records = run_episodes(run, episodes, |s| policy.actor(s), observer)?;
+    let check = check_records(scene, &plan.theme.pred, &records);
+    let summary = PolicySummary {
+        preset: p.preset.clone(),
+        steps: meta.steps,
+        final_mean_reward: crate::analysis::stats::mean(last),
+        mean_abs_action_error: check.mean_abs_action_error,
+        stacked_fraction: check.stacked_fraction,
+    };
+    Ok((summary, curve))
+}
+
+fn evaluate(
+    p: &PolicySpec,
+    scene: &Scene,
+    seed: u64,
+    timesteps: usize,
+    dir: &Path,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+) -> Result<Dataset, StudyError> {
+    let objects = scene
+        .file
+        .themes
+        .iter()
+        .map(|n| scene.theme(n).cloned())
+        .collect::<Result<Vec<_>, _>>()?;
+    stage(
+        observer,
+        &format!("evaluate {}", p.name),
+        (timesteps * objects.len()) as u64,
+    )?;
+    let policy_dir = dir.join("policies").join(&p.name);
+    let policy = ScenePolicy::load(&policy_dir, scene)?;
+    let hooks = crate::recording::hooks(recorder, Context::Eval);
+    let runs = evaluate_objects(scene, &policy, &objects, timesteps, seed, &hooks, observer)?;
+    let ds = evaluation_dataset(scene, &policy, &policy_dir, &objects, runs, seed)?;
+    ds.write(&dir.join("datasets").join(&p.name))?;
+    if let Some(r) = recorder {
+        r.log_dataset(&ds);
+    }
+    Ok(ds)
+}
+
+type Novelty = (DatasetSummary, Vec<ExperimentResult>);
+
+fn novelty(
+    name: &str,
+    ds: &Dataset,
+    suite: &Suite,
+    template: &ExperimentSpec,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+) -> Result<Novelty, StudyError> {
+    let specs = suite.specs(template);
+    let epochs: usize = specs.iter().map(|s| s.reps * s.epochs).sum();
+    stage(observer, &format!("novelty {name}"), epochs as u64)?;
+    let t = crate::analysis::cca::cca_table(ds, 1000, 1)?;
+    let cca = PairTable {
+        objects: t.objects,
+        first: t.first,
+    };
+    let mut results = Vec::with_capacity(specs.len());
+    let mut experiments = BTreeMap::new();
+    for (i, spec) in specs.into_iter().enumerate() {
+        // the first experiment keeps its embeddings for the scatter figure
+        let spec = ExperimentSpec {
+            keep_embeddings: i == 0,
+            ..spec
+        };
+        let r = run_experiment(ds, &spec, observer).map_err(|source| match source {
+            crate::novelty::experiment::NoveltyError::Stopped => StudyError::Stopped,
+            source => StudyError::Experiment {
+                dataset: name.to_owned(),
+                experiment: spec.name.clone(),
+                source: Box::new(source),
+            },
+        })?;
+        if let Some(rec) = recorder {
+            rec.log_experiment(&r);
+        }
+        experiments.insert(
+            r.name.clone(),
+            ExperimentSummary::of(&r, suite.entry(&r.name)),
+        );
+        results.push(r);
+    }
+    let episodes = ds
+        .objects
+        .iter()
+        .map(|o| (o.name.clone(), o.episode_count()))
+        .collect();
+    let summary = DatasetSummary {
+        source: String::new(),
+        protocol: template.protocol,
+        episodes,
+        cca,
+        experiments,
+    };
+    Ok((summary, results))
+}
+
+type Findings = (
+    BTreeMap<String, bool>,
+    BTreeMap<String, BTreeMap<String, bool>>,
+);
+
+fn findings(study: &Study, results: &[(String, Vec<ExperimentResult>)]) -> Findings {
+    let mut all = BTreeMap::new();
+    let mut per = BTreeMap::new();
+    for f in &study.file.findings {
+        let mut each = BTreeMap::new();
+        for name in &study.file.findings_on {
+            if let Some((_, rs)) = results.iter().find(|(n, _)| n == name) {
+                each.insert(name.clone(), judge_finding(f, rs));
+            }
+        }
+        all.insert(f.key.clone(), !each.is_empty() && each.values().all(|&v| v));
+        per.insert(f.key.clone(), each);
+    }
+    (all, per)
+}

@@ -1,0 +1,259 @@
+//! `summary.json`: every number of the report, and the findings computed from them.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::plan::{FindingSpec, PairTable, Rule};
+use crate::analysis::fingerprint::Fingerprint;
+use crate::novelty::encode::FeatureSet;
+use crate::novelty::experiment::{ExperimentResult, Protocol, Truth};
+
+/// How a trained policy does.
+#[derive(Debug, Clone, Serialize)]
+pub struct PolicySummary {
+    /// Scene preset.
+    pub preset: String,
+    /// Training timesteps.
+    pub steps: u64,
+    /// Mean episode reward of the last 20 training episodes.
+    pub final_mean_reward: f64,
+    /// Mean |action - optimum| over the check's attempts (action units).
+    pub mean_abs_action_error: f64,
+    /// Share of the check's episodes that ended stacked.
+    pub stacked_fraction: f64,
+}
+
+/// One candidate's result in an experiment.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateSummary {
+    /// Novel or known.
+    pub truth: Truth,
+    /// Share of repetitions judged right.
+    pub accuracy: f64,
+    /// Wilson 95% interval.
+    pub ci95: [f64; 2],
+    /// The notebooks' accuracy on VoxSim 122521, where reported.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub notebook: Option<f64>,
+}
+
+/// One experiment's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExperimentSummary {
+    /// Known classes.
+    pub known: Vec<String>,
+    /// Feature set.
+    pub features: FeatureSet,
+    /// Per candidate.
+    pub candidates: BTreeMap<String, CandidateSummary>,
+    /// Mean accuracy over the suite's scored candidates.
+    pub mean_accuracy: f64,
+    /// Wilson 95% interval of the pooled verdicts of the scored candidates.
+    pub ci95: [f64; 2],
+    /// Dev-test accuracy.
+    pub dev_accuracy: f64,
+    /// Known classes that were degenerate in some repetition.
+    pub degenerate: Vec<String>,
+    /// OOD scores: AUROC and FPR at 95% TPR.
+    pub ood: BTreeMap<String, [Option<f64>; 2]>,
+    /// The notebooks' mean accuracy, where reported.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub notebook_mean: Option<f64>,
+}
+
+impl ExperimentSummary {
+    /// The summary of `r`, with the notebooks' numbers of its suite entry.
+    pub fn of(r: &ExperimentResult, entry: Option<&crate::novelty::suite::SuiteEntry>) -> Self {
+        let scored: Vec<_> = r
+            .candidates
+            .iter()
+            .filter(|c| r.scored.contains(&c.object))
+            .collect();
+        let right: usize = scored
+            .iter()
+            .map(|c| (c.accuracy * c.verdicts.len() as f64).round() as usize)
+            .sum();
+        let total: usize = scored.iter().map(|c| c.verdicts.len()).sum();
+        let (lo, hi) = crate::analysis::stats::wilson_ci95(right, total);
+        Self {
+            known: r.known.clone(),
+            features: r.features,
+            candidates: r
+                .candidates
+                .iter()
+                .map(|c| {
+                    let s = CandidateSummary {
+                        truth: c.truth,
+                        accuracy: c.accuracy,
+                        ci95: c.ci95,
+                        notebook: entry.and_then(|e| e.notebook.get(&c.object).copied()),
+                    };
+                    (c.object.clone(), s)
+                })
+                .collect(),
+            mean_accuracy: r.mean_accuracy,
+            ci95: [lo, hi],
+            dev_accuracy: r.dev_accuracy,
+            degenerate: r.degenerate.clone(),
+            ood: r
+                .ood
+                .iter()
+                .map(|(k, o)| (k.clone(), [o.auroc, o.fpr95]))
+                .collect(),
+            notebook_mean: entry.and_then(|e| e.notebook_mean),
+        }
+    }
+}
+
+/// One dataset's results.
+#[derive(Debug, Clone, Serialize)]
+pub struct DatasetSummary {
+    /// Where the episodes came from (a policy of the study, or VoxSim logs).
+    pub source: String,
+    /// Novelty protocol used on it.
+    pub protocol: Protocol,
+    /// Episodes per object.
+    pub episodes: BTreeMap<String, usize>,
+    /// Its CCA table.
+    pub cca: PairTable,
+    /// Experiments by name.
+    pub experiments: BTreeMap<String, ExperimentSummary>,
+}
+
+/// Everything `summary.json` holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Wall time of the whole study.
+    pub seconds: f64,
+    /// The seed every random choice came from.
+    pub seed: u64,
+    /// Whether the reduced sizes of `--quick` were used.
+    pub quick: bool,
+    /// Novelty repetitions.
+    pub reps: usize,
+    /// Threshold T.
+    pub threshold: f64,
+    /// Policies by name.
+    pub policies: BTreeMap<String, PolicySummary>,
+    /// Datasets by name.
+    pub datasets: BTreeMap<String, DatasetSummary>,
+    /// Mean of our datasets' CCA tables (the paper averaged its two VoxSim datasets).
+    pub cca_average: PairTable,
+    /// The paper's Table 1.
+    pub cca_paper: PairTable,
+    /// Per dataset and experiment, `[T, mean accuracy]` at each threshold of the sweep.
+    pub threshold_sweep: BTreeMap<String, BTreeMap<String, Vec<[f64; 2]>>>,
+    /// Each finding: true when it holds on every dataset it is judged on.
+    pub findings: BTreeMap<String, bool>,
+    /// Each finding per dataset it was judged on.
+    pub findings_per_dataset: BTreeMap<String, BTreeMap<String, bool>>,
+    /// Our datasets' behavioural fingerprints against the VoxSim logs (with `--voxsim`).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub fingerprints: BTreeMap<String, Fingerprint>,
+}
+
+fn accuracy_of<'a>(
+    results: &'a [ExperimentResult],
+    object: &'a str,
+    truth: Truth,
+) -> impl Iterator<Item = (&'a ExperimentResult, f64)> + 'a {
+    results.iter().filter_map(move |r| {
+        r.candidates
+            .iter()
+            .find(|c| c.object == object && c.truth == truth)
+            .map(|c| (r, c.accuracy))
+    })
+}
+
+/// Whether `finding` holds on a suite's results (false when the object is in none of them).
+pub fn judge_finding(finding: &FindingSpec, results: &[ExperimentResult]) -> bool {
+    let o = finding.object.as_str();
+    match finding.rule {
+        Rule::NovelWhereUnknown { at_least } => {
+            let accs: Vec<f64> = accuracy_of(results, o, Truth::Novel).map(|x| x.1).collect();
+            !accs.is_empty() && accs.iter().all(|&a| a >= at_least)
+        }
+        Rule::KnownEverywhere { at_least } => {
+            let accs: Vec<f64> = accuracy_of(results, o, Truth::Known).map(|x| x.1).collect();
+            !accs.is_empty() && accs.iter().all(|&a| a >= at_least)
+        }
+        Rule::FeaturesHelp { at_least } => {
+            let mean_with = |f: FeatureSet| {
+                let v: Vec<f64> = accuracy_of(results, o, Truth::Novel)
+                    .filter(|(r, _)| r.features == f)
+                    .map(|x| x.1)
+                    .collect();
+                (!v.is_empty()).then(|| crate::analysis::stats::mean(&v))
+            };
+            match (mean_with(FeatureSet::All), mean_with(FeatureSet::NoVoxml)) {
+                (Some(with), Some(without)) => with >= at_least && with >= without,
+                _ => false,
+            }
+        }
+    }
+}
+
+/// Whether repetition `rep` of candidate `c` is judged novel at threshold `t`: D against
+/// `t`, or the original verdict where D is undefined (an infinite outlier ratio decides
+/// whatever the threshold).
+fn novel_at(c: &crate::novelty::experiment::CandidateResult, rep: usize, t: f64) -> bool {
+    let d = c.dissimilarity[rep];
+    if d.is_finite() {
+        d > t
+    } else {
+        c.verdicts[rep]
+    }
+}
+
+/// The experiment's mean accuracy over its scored candidates at each threshold of `sweep`,
+/// from the repetitions already run.
+pub fn threshold_sweep(r: &ExperimentResult, sweep: &[f64]) -> Vec<[f64; 2]> {
+    let scored: Vec<_> = r
+        .candidates
+        .iter()
+        .filter(|c| r.scored.contains(&c.object))
+        .collect();
+    sweep
+        .iter()
+        .map(|&t| {
+            let accs: Vec<f64> = scored
+                .iter()
+                .map(|c| {
+                    let right = (0..c.verdicts.len())
+                        .filter(|&k| novel_at(c, k, t) == (c.truth == Truth::Novel))
+                        .count();
+                    right as f64 / c.verdicts.len().max(1) as f64
+                })
+                .collect();
+            [t, crate::analysis::stats::mean(&accs)]
+        })
+        .collect()
+}
+
+/// The element-wise mean of tables over the objects they all share, in the first's order.
+pub fn average_tables(tables: &[&PairTable]) -> PairTable {
+    let objects: Vec<String> = tables
+        .first()
+        .map(|t| {
+            t.objects
+                .iter()
+                .filter(|o| tables.iter().all(|u| u.objects.contains(o)))
+                .cloned()
+                .collect()
+        })
+        .unwrap_or_default();
+    let first = objects
+        .iter()
+        .map(|a| {
+            objects
+                .iter()
+                .map(|b| {
+                    let v: Vec<f64> = tables.iter().filter_map(|t| t.get(a, b)).collect();
+                    crate::analysis::stats::mean(&v)
+                })
+                .collect()
+        })
+        .collect();
+    PairTable { objects, first }
+}

@@ -1,0 +1,231 @@
+//! `stackplay paper --quick`: the whole study in one command, its summary's keys, findings
+//! recomputed from its own numbers, valid SVG figures that name their axes, and an
+//! interrupted run that leaves nothing behind.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+mod common;
+use common::{ok, s};
+
+fn keys(v: &Value, want: &[&str], at: &str) {
+    for k in want {
+        assert!(v.get(k).is_some(), "{at} lacks {k:?}: {v}");
+    }
+}
+
+/// Whether every accuracy of `object` with `truth` in `exps` (optionally with `features`)
+/// is at least `min`; and the accuracies themselves.
+fn accuracies(exps: &Value, object: &str, truth: &str, features: Option<&str>) -> Vec<f64> {
+    let mut out = Vec::new();
+    for e in exps.as_object().expect("experiments").values() {
+        if features.is_some_and(|f| e["features"] != f) {
+            continue;
+        }
+        let c = &e["candidates"][object];
+        if c["truth"] == truth {
+            out.push(c["accuracy"].as_f64().expect("accuracy"));
+        }
+    }
+    out
+}
+
+/// The findings, recomputed from the summary's experiment numbers with the study file's rules.
+fn recompute(exps: &Value) -> [(&'static str, bool); 3] {
+    let novel = accuracies(exps, "capsule", "novel", None);
+    let known = accuracies(exps, "small_cube", "known", None);
+    let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let with = mean(accuracies(exps, "cylinder", "novel", Some("all")));
+    let without = mean(accuracies(exps, "cylinder", "novel", Some("no-voxml")));
+    [
+        (
+            "capsule_novel_when_unknown",
+            !novel.is_empty() && novel.iter().all(|&a| a >= 0.9),
+        ),
+        (
+            "small_cube_known",
+            !known.is_empty() && known.iter().all(|&a| a >= 0.8),
+        ),
+        ("voxml_helps_cylinder", with >= 0.7 && with >= without),
+    ]
+}
+
+fn axis_texts(svg: &str) -> Vec<String> {
+    let doc = roxmltree::Document::parse(svg).expect("valid SVG (XML)");
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    doc.descendants()
+        .filter(|n| n.tag_name().name() == "text")
+        .filter_map(|n| n.text().map(str::to_owned))
+        .collect()
+}
+
+/// The axis names each figure must show, by file name prefix.
+const AXES: [(&str, [&str; 2]); 7] = [
+    ("training", ["training episode", "episode reward"]),
+    ("evaluation", ["episode", "episode reward"]),
+    ("cca", ["object", "object"]),
+    (
+        "novelty",
+        [
+            "experiment (with VoxML features | without)",
+            "mean accuracy",
+        ],
+    ),
+    ("confusion", ["predicted class", "true class"]),
+    (
+        "embeddings",
+        ["principal component 1", "principal component 2"],
+    ),
+    ("threshold", ["threshold T (log scale)", "mean accuracy"]),
+];
+
+fn check_figures(dir: &Path, report: &str) {
+    let mut seen = 0;
+    for entry in std::fs::read_dir(dir.join("figures")).expect("figures") {
+        let path = entry.expect("entry").path();
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .expect("name")
+            .to_owned();
+        let (_, axes) = AXES
+            .iter()
+            .find(|(p, _)| name.starts_with(p))
+            .unwrap_or_else(|| panic!("unexpected figure {name}"));
+        let texts = axis_texts(&std::fs::read_to_string(&path).expect("read"));
+        for a in axes {
+            assert!(
+                texts.iter().any(|t| t == a),
+                "{name} lacks axis {a:?}: {texts:?}"
+            );
+        }
+        assert!(
+            report.contains(&format!("figures/{name}")),
+            "report lacks {name}"
+        );
+        seen += 1;
+    }
+    // training, 2 evaluations, 3 CCA maps + average + paper, and 4 per dataset
+    assert_eq!(seen, 1 + 2 + 2 + 2 + 2 * 4, "figures in {}", dir.display());
+}
+
+#[test]
+fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
+    let dir = common::tmp("paper", "quick").join("report");
+    let out = ok(&["paper", "--quick", "--out", s(&dir), "--json", "--quiet"]);
+    let v: Value = serde_json::from_slice(&out).expect("JSON on stdout");
+    let file: Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).expect("summary.json"))
+            .expect("summary.json is JSON");
+    assert_eq!(file["findings"], v["findings"]);
+    keys(
+        &v,
+        &[
+            "seconds",
+            "policies",
+            "datasets",
+            "cca_average",
+            "threshold_sweep",
+            "findings",
+        ],
+        "summary",
+    );
+    for p in ["accurate", "imprecise", "perturbed"] {
+        keys(
+            &v["policies"][p],
+            &["steps", "final_mean_reward", "mean_abs_action_error"],
+            p,
+        );
+    }
+    // the perturbed policy learned the moved optimum; the accurate one the centre
+    assert!(
+        v["policies"]["accurate"]["mean_abs_action_error"]
+            .as_f64()
+            .expect("err")
+            < 30.0
+    );
+    for d in ["accurate", "imprecise"] {
+        let ds = &v["datasets"][d];
+        keys(&ds["cca"], &["objects", "first"], d);
+        let exps = &ds["experiments"];
+        let names: Vec<&String> = exps.as_object().expect("experiments").keys().collect();
+        assert_eq!(names, ["A", "B", "C", "D", "E", "F", "G", "H"], "{d}");
+        for (name, e) in exps.as_object().expect("experiments") {
+            keys(
+                e,
+                &[
+                    "known",
+                    "features",
+                    "candidates",
+                    "mean_accuracy",
+                    "dev_accuracy",
+                ],
+                name,
+            );
+            for (o, c) in e["candidates"].as_object().expect("candidates") {
+                keys(c, &["truth", "accuracy", "ci95"], o);
+            }
+            // the sweep re-judges the repetitions: at the run's own T it gives the run's accuracy
+            let sweep = v["threshold_sweep"][d][name].as_array().expect("sweep");
+            let at_t = sweep
+                .iter()
+                .find(|p| p[0] == v["threshold"])
+                .expect("the study's T is in the sweep");
+            let (a, b) = (
+                at_t[1].as_f64().expect("acc"),
+                e["mean_accuracy"].as_f64().expect("m"),
+            );
+            assert!((a - b).abs() < 1e-12, "{d} {name}: sweep {a} vs run {b}");
+        }
+    }
+    for (key, value) in recompute(&v["datasets"]["imprecise"]["experiments"]) {
+        assert_eq!(
+            v["findings"][key], value,
+            "{key} does not follow from the numbers"
+        );
+        assert!(
+            value,
+            "{key} is false on our physics: {}",
+            v["datasets"]["imprecise"]
+        );
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    check_figures(&dir, &report);
+    let _ = std::fs::remove_dir_all(dir.parent().expect("parent"));
+}
+
+#[test]
+fn an_interrupted_study_leaves_no_report_folder() {
+    let base = common::tmp("paper", "stop");
+    let dir = base.join("report");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_stackplay"))
+        .args(["paper", "--quick", "--quiet", "--out", s(&dir)])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    // wait until the study is under way (its hidden working folder exists), then Ctrl-C
+    let t0 = std::time::Instant::now();
+    while std::fs::read_dir(&base).expect("base").count() == 0 {
+        assert!(t0.elapsed().as_secs() < 60, "the study never started");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let pid = child.id().to_string();
+    let killed = std::process::Command::new("kill")
+        .args(["-INT", &pid])
+        .status();
+    assert!(killed.expect("kill").success());
+    let out = child.wait_with_output().expect("wait");
+    assert!(
+        !out.status.success(),
+        "an interrupted study reports failure"
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("stopped"), "{err}");
+    assert!(!dir.exists(), "a report folder was left behind");
+    let left: Vec<_> = std::fs::read_dir(&base).expect("base").collect();
+    assert!(left.is_empty(), "partial folders left: {left:?}");
+    let _ = std::fs::remove_dir_all(&base);
+}
