@@ -84,16 +84,20 @@ fn the_three_presets_learn_what_the_paper_describes() {
     // A policy knows its optimum: using it on another scene is refused.
     assert!(ScenePolicy::load(&perturbed_dir, &paper).is_err());
 
-    // The paper's evaluation from our own physics, and its CCA pattern.
-    let policy = ScenePolicy::load(&accurate_dir, &paper).expect("load");
-    let objects: Vec<_> = paper
+    // The paper's evaluation from our own physics, and its CCA pattern, on data where the
+    // correlations are not all 1: the imprecise policy with VoxSim's observation noise (the
+    // greedy accurate policy makes cube, cylinder and small cube episodes alike, 1.000).
+    let voxsim = scene("voxsim.ron");
+    let noisy_dir = trained(&voxsim, "imprecise", None, 0);
+    let policy = ScenePolicy::load(&noisy_dir, &voxsim).expect("load");
+    let objects: Vec<_> = voxsim
         .file
         .themes
         .iter()
-        .map(|n| paper.theme(n).expect("theme").clone())
+        .map(|n| voxsim.theme(n).expect("theme").clone())
         .collect();
     let runs = evaluate_objects(
-        &paper,
+        &voxsim,
         &policy,
         &objects,
         1000,
@@ -107,7 +111,7 @@ fn the_three_presets_learn_what_the_paper_describes() {
         .zip(runs)
         .map(|(o, rows)| DatasetObject::new(o.pred.clone(), o.type_id, rows))
         .collect();
-    let ds_dir = tmp("accurate-eval");
+    let ds_dir = tmp("imprecise-eval");
     let ds = Dataset::create(&ds_dir, Provenance::default(), parts).expect("dataset");
     let t = cca_table(&ds, 1000, 1).expect("cca");
     let at = |a: &str, b: &str| {
@@ -116,6 +120,11 @@ fn the_three_presets_learn_what_the_paper_describes() {
         t.first[i][j]
     };
     eprintln!("cca {:?}: {:?}", t.objects, t.first);
+    assert!(
+        at("cube", "cylinder") < 0.999,
+        "the pattern is asserted on correlations below 1: {:?}",
+        t.first
+    );
     let cube_row: Vec<f64> = ["sphere", "cylinder", "capsule", "small_cube"]
         .iter()
         .map(|o| at("cube", o))
@@ -136,6 +145,7 @@ fn the_three_presets_learn_what_the_paper_describes() {
     for o in ["cube", "cylinder", "small_cube"] {
         assert!(at("sphere", "capsule") >= at("sphere", o), "sphere row");
     }
+    let _ = std::fs::remove_dir_all(noisy_dir);
     for d in [accurate_dir, imprecise_dir, perturbed_dir, ds_dir] {
         let _ = std::fs::remove_dir_all(d);
     }

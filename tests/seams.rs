@@ -37,7 +37,11 @@ fn sha256(path: &Path) -> String {
 }
 
 /// sha256 of the files the commands below wrote before physics moved into its own schedule
-/// (taken with the build of commit 55ec2a1).
+/// (taken with the build of commit 55ec2a1). The training and evaluation entries were
+/// re-taken when plotters joined the dependencies: it enables num-traits' `std` feature, so
+/// rand_distr's Gaussian draws use the platform's `exp`/`ln` instead of the libm crate's and
+/// differ in the last bits. The commit before it (ad79602) with only that dependency added
+/// writes these same bytes; the scripted runs are unchanged.
 const FIXTURE: [(&str, &str); 16] = [
     (
         "run-capsule.csv",
@@ -81,27 +85,27 @@ const FIXTURE: [(&str, &str); 16] = [
     ),
     (
         "pol/weights.safetensors",
-        "b79edc7a4c5a299440b516e413c32cdc6c4b2b019c497042f7e6fd1799326e82",
+        "c825ddfa9ac7176b01efeee0e0bff432ecdaed84c4d5fc639c46348ea1abe539",
     ),
     (
         "eval/capsule.csv",
-        "939469b971eae106882687c1483896d1dd8c542e156ed8bab893b7da326ab21d",
+        "415664126fc57cc29f7a23b831f61a1ea71043a158093fa4b4d721ab82cf23e3",
     ),
     (
         "eval/cube.csv",
-        "b0c00bd9d9aa5868d9f2e866de8dc54ab53a979f6fe0fb45f8e5100631cb11cf",
+        "ee925b865be72396629dce70b7171475a2aa853ffbf226b7560a5fb097382704",
     ),
     (
         "eval/cylinder.csv",
-        "a00844660bc30e9e1e7b0c3a1b0c7716662a9c5011ccc92366fd403cb216dfba",
+        "3670e290fcd2131db3b4b3074054d1f3e7e6072db69da8d828ef62858f9a0406",
     ),
     (
         "eval/small_cube.csv",
-        "dcc899e5662d7db73943276fb71749b3a8514b29d12c27c680db79fcdeedc9e6",
+        "81e85744f59058bee1a30ef4bf4f6c34b30f9c258df2a788db7048e67170a44e",
     ),
     (
         "eval/sphere.csv",
-        "87981f515baeee0ae5c318b739c4710bed46e54524cc8eb27d622651eecd58cd",
+        "106dbbbb7ee5a2d8f867350dd47f48fcb0ff3d7114eb75a2857f9287bdc67215",
     ),
 ];
 

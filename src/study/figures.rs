@@ -239,9 +239,17 @@ fn curves(a: &Area, title: &str, named: &[(String, Vec<f64>)], xdesc: &str) -> D
             .label(format!("{name} (running mean of {RUNNING_MEAN})"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
+    legend(&mut chart, SeriesLabelPosition::LowerRight)
+}
+
+/// The chart's legend in a framed box at `at`.
+fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, SVGBackend<'b>, CT>,
+    at: SeriesLabelPosition,
+) -> Drawn {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(at)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()?;
@@ -431,13 +439,7 @@ fn accuracy_bars(a: &Area, rs: &[ExperimentResult], name: &str) -> Drawn {
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
         chart.draw_series(errs)?;
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 fn confusions(a: &Area, rs: &[ExperimentResult]) -> Drawn {
@@ -509,12 +511,7 @@ fn embeddings(a: &Area, r: &ExperimentResult) -> Drawn {
             .label(format!("{name} ({role})"))
             .legend(move |(x, y)| Circle::new((x + 6, y), 4, style));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 fn threshold(
@@ -568,11 +565,5 @@ fn threshold(
             .label(exp.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerLeft)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
+    legend(&mut chart, SeriesLabelPosition::LowerLeft)
 }

@@ -33,6 +33,12 @@ pub fn markdown(o: &Outputs, figures: &[Figure]) -> String {
         },
         s.seconds
     );
+    let stages: Vec<String> = s
+        .stage_seconds
+        .iter()
+        .map(|(n, t)| format!("{n} {t:.0} s"))
+        .collect();
+    let _ = writeln!(m, "Stages: {}.\n", stages.join(", "));
     policies(&mut m, o);
     figure(&mut m, figures, "training.svg");
     let _ = writeln!(m, "## Evaluation\n");
@@ -250,6 +256,10 @@ fn ood(m: &mut String, d: &DatasetSummary) {
 fn findings(m: &mut String, o: &Outputs) {
     let s = &o.summary;
     let _ = writeln!(m, "## The paper's findings on our physics\n");
+    let _ = writeln!(
+        m,
+        "Each finding holds when it holds on every dataset of the study's `findings_on`; the last column shows it on each dataset.\n"
+    );
     let _ = writeln!(m, "| finding | holds | per dataset |\n|---|---|---|");
     for (k, v) in &s.findings {
         let per: Vec<String> = s.findings_per_dataset.get(k).map_or_else(Vec::new, |p| {

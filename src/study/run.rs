@@ -79,12 +79,50 @@ pub fn run_study(
     if opts.out.exists() {
         return Err(StudyError::Exists(opts.out.clone()));
     }
+    let timer = StageTimer::default();
+    let observers = crate::observe::Observers(vec![observer, &timer]);
     let mut summary = None;
     crate::fsutil::write_dir_atomic(&opts.out, |dir| {
-        summary = Some(stages(study, opts, recorder, observer, dir, started)?);
+        summary = Some(stages(
+            study,
+            opts,
+            recorder,
+            &observers,
+            dir,
+            (started, &timer),
+        )?);
         Ok::<(), StudyError>(())
     })?;
     summary.ok_or(StudyError::Stopped)
+}
+
+/// When each stage began, from the stage reports.
+#[derive(Default)]
+struct StageTimer(std::sync::Mutex<Vec<(String, Instant)>>);
+
+impl Observer for StageTimer {
+    fn report(&self, report: &Report<'_>) {
+        if let (Report::Stage { name, .. }, Ok(mut v)) = (report, self.0.lock()) {
+            v.push(((*name).to_owned(), Instant::now()));
+        }
+    }
+}
+
+impl StageTimer {
+    /// Seconds of each stage, in order, the last one up to now.
+    fn seconds(&self) -> Vec<(String, f64)> {
+        let Ok(v) = self.0.lock() else {
+            return Vec::new();
+        };
+        let now = Instant::now();
+        v.iter()
+            .enumerate()
+            .map(|(i, (name, t))| {
+                let end = v.get(i + 1).map_or(now, |n| n.1);
+                (name.clone(), end.duration_since(*t).as_secs_f64())
+            })
+            .collect()
+    }
 }
 
 fn sizes(study: &Study, opts: &StudyOptions) -> Sizes {
@@ -124,7 +162,7 @@ fn stages(
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
     dir: &Path,
-    started: Instant,
+    (started, timer): (Instant, &StageTimer),
 ) -> Result<Summary, StudyError> {
     let sz = sizes(study, opts);
     let suite = Suite::load(&study.resolve(&study.file.suite))?;
@@ -201,6 +239,7 @@ fn stages(
     let (findings, findings_per_dataset) = findings(study, &results);
     let mut summary = Summary {
         seconds: 0.0,
+        stage_seconds: Vec::new(),
         seed: opts.seed,
         quick: opts.quick,
         reps: sz.reps,
@@ -225,7 +264,9 @@ fn stages(
     };
     let figs = figures::draw_all(&outputs, &dir.join("figures"))?;
     summary.seconds = started.elapsed().as_secs_f64();
+    summary.stage_seconds = timer.seconds();
     outputs.summary.seconds = summary.seconds;
+    outputs.summary.stage_seconds = summary.stage_seconds.clone();
     let md = report::markdown(&outputs, &figs);
     write(&dir.join("report.md"), md.as_bytes())?;
     let json = serde_json::to_vec_pretty(&summary).map_err(StudyError::Json)?;
@@ -402,13 +443,20 @@ fn findings(study: &Study, results: &[(String, Vec<ExperimentResult>)]) -> Findi
     let mut all = BTreeMap::new();
     let mut per = BTreeMap::new();
     for f in &study.file.findings {
-        let mut each = BTreeMap::new();
-        for name in &study.file.findings_on {
-            if let Some((_, rs)) = results.iter().find(|(n, _)| n == name) {
-                each.insert(name.clone(), judge_finding(f, rs));
-            }
-        }
-        all.insert(f.key.clone(), !each.is_empty() && each.values().all(|&v| v));
+        let each: BTreeMap<String, bool> = results
+            .iter()
+            .map(|(name, rs)| (name.clone(), judge_finding(f, rs)))
+            .collect();
+        let judged: Vec<bool> = study
+            .file
+            .findings_on
+            .iter()
+            .filter_map(|n| each.get(n).copied())
+            .collect();
+        all.insert(
+            f.key.clone(),
+            !judged.is_empty() && judged.iter().all(|&v| v),
+        );
         per.insert(f.key.clone(), each);
     }
     (all, per)

@@ -126,6 +126,8 @@ pub struct DatasetSummary {
 pub struct Summary {
     /// Wall time of the whole study.
     pub seconds: f64,
+    /// Wall time of each stage, in order.
+    pub stage_seconds: Vec<(String, f64)>,
     /// The seed every random choice came from.
     pub seed: u64,
     /// Whether the reduced sizes of `--quick` were used.
@@ -144,9 +146,9 @@ pub struct Summary {
     pub cca_paper: PairTable,
     /// Per dataset and experiment, `[T, mean accuracy]` at each threshold of the sweep.
     pub threshold_sweep: BTreeMap<String, BTreeMap<String, Vec<[f64; 2]>>>,
-    /// Each finding: true when it holds on every dataset it is judged on.
+    /// Each finding: true when it holds on every dataset of the study's `findings_on`.
     pub findings: BTreeMap<String, bool>,
-    /// Each finding per dataset it was judged on.
+    /// Each finding on each dataset, for comparison (the VoxSim logs' included).
     pub findings_per_dataset: BTreeMap<String, BTreeMap<String, bool>>,
     /// Our datasets' behavioural fingerprints against the VoxSim logs (with `--voxsim`).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
