@@ -56,7 +56,7 @@ fn axis_texts(svg: &str) -> Vec<String> {
     assert_eq!(doc.root_element().tag_name().name(), "svg");
     doc.descendants()
         .filter(|n| n.tag_name().name() == "text")
-        .filter_map(|n| n.text().map(str::to_owned))
+        .filter_map(|n| n.text().map(|t| t.trim().to_owned()))
         .collect()
 }
 
