@@ -50,6 +50,12 @@ impl ConfigError {
         }
     }
 
+    /// Reads and parses the RON file at `path`, naming the file (and the place) on failure.
+    pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Self::io(path, e))?;
+        ron::from_str(&text).map_err(|e| Self::parse(path, &e))
+    }
+
     pub(crate) fn invalid(path: &Path, field: &str, problem: impl Into<String>) -> Self {
         Self::Invalid {
             path: path.to_path_buf(),

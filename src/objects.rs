@@ -198,8 +198,7 @@ impl ObjectDef {
 
 /// Reads and validates one object file.
 pub fn load_object(path: &Path) -> Result<ObjectDef, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, e))?;
-    let def: ObjectDef = ron::from_str(&text).map_err(|e| ConfigError::parse(path, &e))?;
+    let def: ObjectDef = ConfigError::read_ron(path)?;
     def.validate(path)?;
     Ok(def)
 }

@@ -54,8 +54,7 @@ pub struct Suite {
 impl Suite {
     /// Reads and checks a suite file: at least one experiment, unique names, known classes given.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, e))?;
-        let file: SuiteFile = ron::from_str(&text).map_err(|e| ConfigError::parse(path, &e))?;
+        let file: SuiteFile = ConfigError::read_ron(path)?;
         if file.experiments.is_empty() {
             return Err(ConfigError::invalid(path, "experiments", "no experiment"));
         }

@@ -131,7 +131,7 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
                 "Novelty accuracy per experiment with 95% intervals, with and without the VoxML features, `{name}` (Figure 6)"
             ),
             (900, 500),
-            &|a| accuracy_bars(a, rs, name),
+            &|a| accuracy_bars(a, rs, &o.summary.datasets[name].experiments, name),
         )?;
         put(
             &format!("confusion-{name}.svg"),
@@ -377,7 +377,12 @@ fn pairs(rs: &[ExperimentResult]) -> Vec<Vec<&ExperimentResult>> {
     groups
 }
 
-fn accuracy_bars(a: &Area, rs: &[ExperimentResult], name: &str) -> Drawn {
+fn accuracy_bars(
+    a: &Area,
+    rs: &[ExperimentResult],
+    summaries: &std::collections::BTreeMap<String, super::summary::ExperimentSummary>,
+    name: &str,
+) -> Drawn {
     let groups = pairs(rs);
     let labels: Vec<String> = groups
         .iter()
@@ -417,7 +422,9 @@ fn accuracy_bars(a: &Area, rs: &[ExperimentResult], name: &str) -> Drawn {
             let Some(r) = group.iter().find(|r| r.features == *features) else {
                 continue;
             };
-            let s = super::summary::ExperimentSummary::of(r, None);
+            let Some(s) = summaries.get(&r.name) else {
+                continue;
+            };
             let x0 = g as f64 + 0.1 + 0.4 * f as f64;
             bars.push(Rectangle::new(
                 [(x0, 0.0), (x0 + 0.38, s.mean_accuracy)],

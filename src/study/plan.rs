@@ -129,8 +129,7 @@ impl Study {
     /// Reads and checks a study file: policies with unique names, sizes of at least 1,
     /// ascending finite thresholds, findings judged on evaluated policies.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::io(path, e))?;
-        let file: StudyFile = ron::from_str(&text).map_err(|e| ConfigError::parse(path, &e))?;
+        let file: StudyFile = ConfigError::read_ron(path)?;
         check(path, &file)?;
         Ok(Self {
             path: path.to_path_buf(),

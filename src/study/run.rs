@@ -1,6 +1,6 @@
 //! The study's stages, in order: train, evaluate, compare (CCA), detect novelty, import
 //! and compare with VoxSim, sweep the threshold, write the report. Everything is written
-//! into a hidden folder beside `out` that is renamed to `out` at the very end, so an
+//! into a hidden folder beside `out` that is swapped in as `out` at the very end, so an
 //! interrupted or failed study leaves no `out` at all.
 
 use std::collections::BTreeMap;
@@ -172,11 +172,12 @@ fn stages(
     let mut datasets = Vec::new();
     for p in &study.file.policies {
         let scene = Scene::load(&study.resolve(&p.scene))?;
-        let (summary, curve) = train(study, p, &scene, opts, sz, dir, recorder, observer)?;
-        training.push((p.name.clone(), curve));
-        policies.insert(p.name.clone(), summary);
+        let trained = train(study, p, &scene, opts, sz, dir, recorder, observer)?;
+        training.push((p.name.clone(), trained.curve));
+        policies.insert(p.name.clone(), trained.summary);
         if p.evaluate {
-            let ds = evaluate(p, &scene, opts.seed, sz.timesteps, dir, recorder, observer)?;
+            let run = (&trained.policy, opts.seed, sz.timesteps);
+            let ds = evaluate(p, &scene, run, dir, recorder, observer)?;
             datasets.push((p.name.clone(), ds));
         }
     }
@@ -237,7 +238,7 @@ fn stages(
         })
         .collect();
     let (findings, findings_per_dataset) = findings(study, &results);
-    let mut summary = Summary {
+    let summary = Summary {
         seconds: 0.0,
         stage_seconds: Vec::new(),
         seed: opts.seed,
@@ -255,7 +256,7 @@ fn stages(
     };
     stage(observer, "report", 1)?;
     let mut outputs = Outputs {
-        summary: summary.clone(),
+        summary,
         training,
         datasets,
         results,
@@ -263,15 +264,13 @@ fn stages(
         voxsim: voxsim.map(|v| v.0),
     };
     let figs = figures::draw_all(&outputs, &dir.join("figures"))?;
-    summary.seconds = started.elapsed().as_secs_f64();
-    summary.stage_seconds = timer.seconds();
-    outputs.summary.seconds = summary.seconds;
-    outputs.summary.stage_seconds = summary.stage_seconds.clone();
+    outputs.summary.seconds = started.elapsed().as_secs_f64();
+    outputs.summary.stage_seconds = timer.seconds();
     let md = report::markdown(&outputs, &figs);
     write(&dir.join("report.md"), md.as_bytes())?;
-    let json = serde_json::to_vec_pretty(&summary).map_err(StudyError::Json)?;
+    let json = serde_json::to_vec_pretty(&outputs.summary).map_err(StudyError::Json)?;
     write(&dir.join("summary.json"), &json)?;
-    Ok(summary)
+    Ok(outputs.summary)
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
@@ -290,6 +289,13 @@ fn import_voxsim_logs(dir: &Path) -> Result<(String, Dataset, PathBuf), StudyErr
     Ok((format!("voxsim-{prefix}"), ds, dir.to_path_buf()))
 }
 
+/// A trained policy: its summary, its training curve, and the policy loaded for acting.
+struct Trained {
+    summary: PolicySummary,
+    curve: Vec<f64>,
+    policy: ScenePolicy,
+}
+
 #[allow(clippy::too_many_arguments)]
 fn train(
     study: &Study,
@@ -300,7 +306,7 @@ fn train(
     dir: &Path,
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
-) -> Result<(PolicySummary, Vec<f64>), StudyError> {
+) -> Result<Trained, StudyError> {
     let plan = TrainPlan::new(scene, &p.preset, Algorithm::Td3, sz.train_steps)?;
     stage(observer, &format!("train {}", p.name), plan.steps)?;
     let out = dir.join("policies").join(&p.name);
@@ -341,14 +347,18 @@ fn train(
         mean_abs_action_error: check.mean_abs_action_error,
         stacked_fraction: check.stacked_fraction,
     };
-    Ok((summary, curve))
+    Ok(Trained {
+        summary,
+        curve,
+        policy,
+    })
 }
 
+/// Lets `policy` (trained for `p`) play `timesteps` attempts with each theme, from `seed`.
 fn evaluate(
     p: &PolicySpec,
     scene: &Scene,
-    seed: u64,
-    timesteps: usize,
+    (policy, seed, timesteps): (&ScenePolicy, u64, usize),
     dir: &Path,
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
@@ -365,10 +375,9 @@ fn evaluate(
         (timesteps * objects.len()) as u64,
     )?;
     let policy_dir = dir.join("policies").join(&p.name);
-    let policy = ScenePolicy::load(&policy_dir, scene)?;
     let hooks = crate::recording::hooks(recorder, Context::Eval);
-    let runs = evaluate_objects(scene, &policy, &objects, timesteps, seed, &hooks, observer)?;
-    let ds = evaluation_dataset(scene, &policy, &policy_dir, &objects, runs, seed)?;
+    let runs = evaluate_objects(scene, policy, &objects, timesteps, seed, &hooks, observer)?;
+    let ds = evaluation_dataset(scene, policy, &policy_dir, &objects, runs, seed)?;
     ds.write(&dir.join("datasets").join(&p.name))?;
     if let Some(r) = recorder {
         r.log_dataset(&ds);

@@ -72,7 +72,10 @@ impl ExperimentSummary {
             .collect();
         let right: usize = scored
             .iter()
-            .map(|c| (c.accuracy * c.verdicts.len() as f64).round() as usize)
+            .map(|c| {
+                let novel = c.truth == Truth::Novel;
+                c.verdicts.iter().filter(|&&v| v == novel).count()
+            })
             .sum();
         let total: usize = scored.iter().map(|c| c.verdicts.len()).sum();
         let (lo, hi) = crate::analysis::stats::wilson_ci95(right, total);
