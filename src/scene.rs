@@ -310,6 +310,17 @@ impl Scene {
     pub fn theme(&self, name: &str) -> Result<&ObjectDef, ConfigError> {
         self.objects.get(name)
     }
+
+    /// The theme objects called `names`, in that order; all the scene's themes when
+    /// `names` is empty.
+    pub fn themes(&self, names: &[String]) -> Result<Vec<ObjectDef>, ConfigError> {
+        let names = if names.is_empty() {
+            &self.file.themes
+        } else {
+            names
+        };
+        names.iter().map(|n| self.theme(n).cloned()).collect()
+    }
 }
 
 impl SceneFile {

@@ -183,6 +183,10 @@ pub enum StackingError {
     Agent(#[from] AgentError),
     #[error(transparent)]
     Env(#[from] EnvError),
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
+    #[error("an evaluation needs at least 1 timestep per object")]
+    NoTimesteps,
     #[error("{}: not a stacking policy (policy.json records no stacking scene)", .0.display())]
     NotStacking(std::path::PathBuf),
     #[error("{}: the policy was trained on scene `{trained}`, not on this one (`{given}`); pass --scene {trained}", path.display())]
@@ -398,6 +402,51 @@ pub fn evaluation_dataset(
         })
         .collect();
     crate::dataset::Dataset::new(provenance, parts)
+}
+
+/// An evaluation as `stackplay eval` runs it: a loaded policy, the objects it plays with
+/// and for how long.
+#[derive(Clone, Copy)]
+pub struct EvalJob<'a> {
+    pub scene: &'a Scene,
+    pub policy: &'a ScenePolicy,
+    /// Where the policy was loaded from (the dataset's provenance names it).
+    pub policy_dir: &'a Path,
+    /// Object names, in order [empty: the scene's themes].
+    pub objects: &'a [String],
+    /// Timesteps (attempts) per object.
+    pub attempts: usize,
+    pub seed: u64,
+    pub hooks: &'a EnvHooks,
+}
+
+/// Runs an evaluation and returns its dataset (not yet written): what `stackplay eval`,
+/// the study and the window's evaluation panel all do.
+pub fn evaluate(
+    job: EvalJob<'_>,
+    observer: &dyn Observer,
+) -> Result<crate::dataset::Dataset, StackingError> {
+    if job.attempts == 0 {
+        return Err(StackingError::NoTimesteps);
+    }
+    let objects = job.scene.themes(job.objects)?;
+    let runs = evaluate_objects(
+        job.scene,
+        job.policy,
+        &objects,
+        job.attempts,
+        job.seed,
+        job.hooks,
+        observer,
+    )?;
+    Ok(evaluation_dataset(
+        job.scene,
+        job.policy,
+        job.policy_dir,
+        &objects,
+        runs,
+        job.seed,
+    )?)
 }
 
 /// A training run of a scene preset: where it saves, whether it continues a checkpoint.

@@ -2,11 +2,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use stackplay::agents::stacking::{
-    REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate_objects,
-    evaluation_dataset, train_preset,
+    EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate,
+    train_preset,
 };
 use stackplay::agents::td3::Algorithm;
 use stackplay::env::{EnvHooks, RunSpec, run_episodes};
@@ -216,18 +216,7 @@ pub struct EvalArgs {
 /// Lets the policy play with each object and writes the logs as a dataset.
 pub fn eval(args: EvalArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
-    let names = if args.objects.is_empty() {
-        scene.file.themes.clone()
-    } else {
-        args.objects.clone()
-    };
-    let objects = names
-        .iter()
-        .map(|n| scene.theme(n).cloned())
-        .collect::<Result<Vec<_>, _>>()?;
-    if args.steps == 0 {
-        bail!("--steps must be at least 1");
-    }
+    let objects = scene.themes(&args.objects)?;
     let policy = ScenePolicy::load(&args.policy, &scene)?;
     let recorder = args.rerun.open("stackplay eval")?;
     let hooks = stackplay::recording::hooks(recorder.as_ref(), RecContext::Eval);
@@ -238,18 +227,18 @@ pub fn eval(args: EvalArgs) -> Result<()> {
         "eval",
         Count::Attempts,
     );
-    let runs = evaluate_objects(
-        &scene,
-        &policy,
-        &objects,
-        args.steps,
-        args.seed,
-        &hooks,
-        &Observers(vec![&bar, &stop]),
-    )?;
+    let job = EvalJob {
+        scene: &scene,
+        policy: &policy,
+        policy_dir: &args.policy,
+        objects: &args.objects,
+        attempts: args.steps,
+        seed: args.seed,
+        hooks: &hooks,
+    };
+    let ds = evaluate(job, &Observers(vec![&bar, &stop]))?;
     drop(hooks);
     bar.bar.finish_and_clear();
-    let ds = evaluation_dataset(&scene, &policy, &args.policy, &objects, runs, args.seed)?;
     ds.write(&args.out)?;
     super::finish_recording(recorder)?;
     for o in &ds.objects {

@@ -95,7 +95,12 @@ impl stackplay::observe::Observer for Bar {
                     ));
                 }
             }
-            (Count::Epochs, Report::CnnEpoch { .. }) => self.bar.inc(1),
+            (Count::Epochs, Report::CnnEpoch { experiment, .. }) => {
+                if self.bar.prefix() != format!("exp {experiment}") {
+                    self.bar.set_prefix(format!("exp {experiment}"));
+                }
+                self.bar.inc(1);
+            }
             _ => {}
         }
     }

@@ -12,8 +12,8 @@ use stackplay::dataset::voxsim::{export_voxsim, import_voxsim_to};
 use stackplay::novelty::bench::{BenchReport, bench_classifier};
 use stackplay::novelty::encode::FeatureSet;
 use stackplay::novelty::experiment::{
-    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, ExperimentSpec, Protocol, run_experiment,
-    write_outputs,
+    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, ExperimentSpec, Protocol, run_experiments,
+    write_all_outputs,
 };
 use stackplay::novelty::suite::Suite;
 
@@ -376,18 +376,13 @@ pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
     if let Some(r) = &recorder {
         observers.0.push(r);
     }
-    let mut results = Vec::with_capacity(specs.len());
-    for spec in &specs {
-        bar.bar.set_prefix(format!("exp {}", spec.name));
-        let r = run_experiment(&ds, spec, &observers)
-            .with_context(|| format!("experiment {}", spec.name))?;
+    let results = run_experiments(&ds, &specs, &observers, |r| {
         if let Some(rec) = &recorder {
-            rec.log_experiment(&r);
+            rec.log_experiment(r);
         }
-        if let Some(dir) = &args.out {
-            write_outputs(&r, dir)?;
-        }
-        results.push(r);
+    })?;
+    if let Some(dir) = &args.out {
+        write_all_outputs(&results, dir)?;
     }
     bar.bar.finish_and_clear();
     super::finish_recording(recorder)?;

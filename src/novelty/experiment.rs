@@ -221,6 +221,13 @@ pub enum NoveltyError {
     /// The observer asked to stop; nothing was written.
     #[error("stopped on request")]
     Stopped,
+    /// An experiment of a run of several failed.
+    #[error("experiment {name}: {source}")]
+    Experiment {
+        name: String,
+        #[source]
+        source: Box<NoveltyError>,
+    },
     /// The results could not be written as JSON (nothing was written).
     #[error("{}: cannot write the results as JSON: {msg}", path.display())]
     Json {
@@ -378,6 +385,8 @@ pub struct RepVerdict {
     pub most_similar: String,
     /// Whether it was judged novel.
     pub novel: bool,
+    /// Whether it truly is novel (its kind is not a known class).
+    pub truth: Truth,
     /// D (NaN where undefined).
     pub dissimilarity: f64,
 }
@@ -707,10 +716,12 @@ fn rep_report<'a>(
         .objects
         .iter()
         .zip(&r.judgements)
-        .map(|(o, (s, j))| RepVerdict {
+        .zip(&p.truth)
+        .map(|((o, (s, j)), truth)| RepVerdict {
             object: o.name.clone(),
             most_similar: classes[*s as usize].clone(),
             novel: j.novel,
+            truth: *truth,
             dissimilarity: j.dissimilarity,
         })
         .collect();
@@ -885,6 +896,36 @@ pub fn run_experiment(
         embeddings: outcomes.into_iter().flat_map(|r| r.embeddings).collect(),
         objects: ds.objects.iter().map(|o| o.name.clone()).collect(),
     })
+}
+
+/// Runs `specs` in order on `ds`, handing each result to `each` as it is done (a recorder
+/// logs it, a panel shows it). Ends at the first failure, naming the experiment; a stop
+/// request ends it with [`NoveltyError::Stopped`].
+pub fn run_experiments(
+    ds: &Dataset,
+    specs: &[ExperimentSpec],
+    observer: &dyn Observer,
+    mut each: impl FnMut(&ExperimentResult),
+) -> Result<Vec<ExperimentResult>, NoveltyError> {
+    let mut results = Vec::with_capacity(specs.len());
+    for spec in specs {
+        let r = run_experiment(ds, spec, observer).map_err(|source| match source {
+            NoveltyError::Stopped => NoveltyError::Stopped,
+            source => NoveltyError::Experiment {
+                name: spec.name.clone(),
+                source: Box::new(source),
+            },
+        })?;
+        each(&r);
+        results.push(r);
+    }
+    Ok(results)
+}
+
+/// Writes every result's outputs into `dir` (see [`write_outputs`]) once all are made,
+/// so a run stopped half-way leaves none.
+pub fn write_all_outputs(results: &[ExperimentResult], dir: &Path) -> Result<(), NoveltyError> {
+    results.iter().try_for_each(|r| write_outputs(r, dir))
 }
 
 /// The embeddings as CSV text: `repetition,object,episode,e0..e63`.

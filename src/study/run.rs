@@ -14,14 +14,16 @@ use super::summary::{
 };
 use super::{StudyError, figures, report};
 use crate::agents::stacking::{
-    REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate_objects,
-    evaluation_dataset, train_preset,
+    EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records,
+    train_preset,
 };
 use crate::agents::td3::Algorithm;
 use crate::dataset::Dataset;
 use crate::env::{RunSpec, run_episodes};
 use crate::novelty::encode::FeatureSet;
-use crate::novelty::experiment::{ExperimentResult, ExperimentSpec, Protocol, run_experiment};
+use crate::novelty::experiment::{
+    ExperimentResult, ExperimentSpec, NoveltyError, Protocol, run_experiments,
+};
 use crate::novelty::suite::Suite;
 use crate::observe::{Observer, Report};
 use crate::recording::{Context, Recorder};
@@ -363,21 +365,23 @@ fn evaluate(
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
 ) -> Result<Dataset, StudyError> {
-    let objects = scene
-        .file
-        .themes
-        .iter()
-        .map(|n| scene.theme(n).cloned())
-        .collect::<Result<Vec<_>, _>>()?;
     stage(
         observer,
         &format!("evaluate {}", p.name),
-        (timesteps * objects.len()) as u64,
+        (timesteps * scene.file.themes.len()) as u64,
     )?;
     let policy_dir = dir.join("policies").join(&p.name);
     let hooks = crate::recording::hooks(recorder, Context::Eval);
-    let runs = evaluate_objects(scene, policy, &objects, timesteps, seed, &hooks, observer)?;
-    let ds = evaluation_dataset(scene, policy, &policy_dir, &objects, runs, seed)?;
+    let job = EvalJob {
+        scene,
+        policy,
+        policy_dir: &policy_dir,
+        objects: &[],
+        attempts: timesteps,
+        seed,
+        hooks: &hooks,
+    };
+    let ds = crate::agents::stacking::evaluate(job, observer)?;
     ds.write(&dir.join("datasets").join(&p.name))?;
     if let Some(r) = recorder {
         r.log_dataset(&ds);
@@ -403,31 +407,34 @@ fn novelty(
         objects: t.objects,
         first: t.first,
     };
-    let mut results = Vec::with_capacity(specs.len());
-    let mut experiments = BTreeMap::new();
-    for (i, spec) in specs.into_iter().enumerate() {
-        // the first experiment keeps its embeddings for the scatter figure
-        let spec = ExperimentSpec {
+    // the first experiment keeps its embeddings for the scatter figure
+    let specs: Vec<ExperimentSpec> = specs
+        .into_iter()
+        .enumerate()
+        .map(|(i, spec)| ExperimentSpec {
             keep_embeddings: i == 0,
             ..spec
-        };
-        let r = run_experiment(ds, &spec, observer).map_err(|source| match source {
-            crate::novelty::experiment::NoveltyError::Stopped => StudyError::Stopped,
-            source => StudyError::Experiment {
-                dataset: name.to_owned(),
-                experiment: spec.name.clone(),
-                source: Box::new(source),
-            },
-        })?;
+        })
+        .collect();
+    let mut experiments = BTreeMap::new();
+    let results = run_experiments(ds, &specs, observer, |r| {
         if let Some(rec) = recorder {
-            rec.log_experiment(&r);
+            rec.log_experiment(r);
         }
         experiments.insert(
             r.name.clone(),
-            ExperimentSummary::of(&r, suite.entry(&r.name)),
+            ExperimentSummary::of(r, suite.entry(&r.name)),
         );
-        results.push(r);
-    }
+    })
+    .map_err(|e| match e {
+        NoveltyError::Stopped => StudyError::Stopped,
+        NoveltyError::Experiment { name: experiment, source } => StudyError::Experiment {
+            dataset: name.to_owned(),
+            experiment,
+            source,
+        },
+        other => StudyError::Novelty(other),
+    })?;
     let episodes = ds
         .objects
         .iter()
