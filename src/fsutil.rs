@@ -5,6 +5,17 @@
 use std::io;
 use std::path::{Path, PathBuf};
 
+/// A project file by its path relative to the project root: in the working directory when
+/// it is there, else the one shipped beside the program's sources. Absolute paths and
+/// paths that exist are returned as they are.
+pub fn shipped(rel: &Path) -> PathBuf {
+    if rel.is_absolute() || rel.exists() {
+        rel.to_path_buf()
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+    }
+}
+
 /// A name part unique to this process, call and moment: `tmp-<pid>-<counter>-<random>`, so
 /// that two processes (or a process and a leftover of an earlier one with the same pid)
 /// never share a temporary name.

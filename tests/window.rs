@@ -246,3 +246,230 @@ fn a_malformed_script_is_one_line_naming_its_line_before_any_window() {
     assert!(err.contains("bad.ron:3:"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Pixels of `png` within 24 of `rgb` in every channel: a plot's own line colour.
+fn line_pixels(png: &Path, rgb: [u8; 3]) -> usize {
+    pixels_like(png, |px| {
+        px.iter().zip(rgb).all(|(a, b)| a.abs_diff(b) <= 24)
+    })
+    .0
+}
+
+fn stackplay_ok(args: &[&std::ffi::OsStr]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_stackplay"))
+        .args(args)
+        .output()
+        .expect("stackplay");
+    assert!(
+        o.status.success(),
+        "stackplay {args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Every file of directory `a` has the same bytes in `b`, and `b` has no others.
+fn same_files(a: &Path, b: &Path) {
+    let names = |d: &Path| {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap_or_else(|e| panic!("{}: {e}", d.display()))
+            .map(|e| e.expect("entry").file_name())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(a), names(b), "{} and {}", a.display(), b.display());
+    for n in names(a) {
+        let (x, y) = (a.join(&n), b.join(&n));
+        assert!(
+            std::fs::read(&x).expect("read") == std::fs::read(&y).expect("read"),
+            "{} differs from {}",
+            x.display(),
+            y.display()
+        );
+    }
+}
+
+fn job_statuses(stats: &serde_json::Value) -> Vec<(String, String)> {
+    stats["jobs"]
+        .as_array()
+        .expect("jobs in the stats")
+        .iter()
+        .map(|j| {
+            assert!(j["seconds"].as_f64().is_some_and(|s| s > 0.0), "{j}");
+            (
+                j["kind"].as_str().unwrap_or("").to_owned(),
+                j["status"].as_str().unwrap_or("").to_owned(),
+            )
+        })
+        .collect()
+}
+
+fn pair(kind: &str, status: &str) -> (String, String) {
+    (kind.to_owned(), status.to_owned())
+}
+
+#[test]
+fn the_panels_train_and_evaluate_leaving_the_bytes_the_cli_leaves() {
+    let dir = tmp("jobs");
+    let (stats, err) = gui(
+        &dir,
+        r#"[
+            OpenPanel("training"),
+            Train(preset: "accurate", algo: "td3", steps: 300, seed: 0, out: "policy"),
+            WaitJob,
+            Screenshot("training.png"),
+            Evaluate(policy: "policy", objects: ["cube", "sphere"], steps: 100, seed: 0, out: "eval"),
+            WaitJob,
+            Screenshot("evaluation.png"),
+            Quit,
+        ]"#,
+        &[],
+    );
+    assert_eq!(
+        job_statuses(&stats),
+        [pair("train", "finished"), pair("evaluate", "finished")],
+        "{stats}\n{err}"
+    );
+    let scene = dir.join("marker.ron");
+    let cli_policy = dir.join("cli-policy");
+    stackplay_ok(&[
+        "train".as_ref(),
+        "--scene".as_ref(),
+        scene.as_os_str(),
+        "--preset".as_ref(),
+        "accurate".as_ref(),
+        "--steps".as_ref(),
+        "300".as_ref(),
+        "--seed".as_ref(),
+        "0".as_ref(),
+        "--quiet".as_ref(),
+        "--out".as_ref(),
+        cli_policy.as_os_str(),
+    ]);
+    let weights = |d: &Path| std::fs::read(d.join("weights.safetensors")).expect("weights");
+    assert!(
+        weights(&dir.join("policy")) == weights(&cli_policy),
+        "the panel's training gave other weights than `stackplay train`"
+    );
+    let policy = dir.join("policy");
+    let cli_eval = dir.join("cli-eval");
+    stackplay_ok(&[
+        "eval".as_ref(),
+        "--scene".as_ref(),
+        scene.as_os_str(),
+        "--policy".as_ref(),
+        policy.as_os_str(),
+        "--objects".as_ref(),
+        "cube,sphere".as_ref(),
+        "--steps".as_ref(),
+        "100".as_ref(),
+        "--quiet".as_ref(),
+        "--out".as_ref(),
+        cli_eval.as_os_str(),
+    ]);
+    same_files(&dir.join("eval"), &cli_eval);
+    let ds = stackplay::dataset::Dataset::load(&dir.join("eval")).expect("dataset");
+    assert_eq!(ds.object_names(), ["cube", "sphere"]);
+    assert!(ds.objects.iter().all(|o| o.records.len() == 100));
+    let train_line = line_pixels(&dir.join("training.png"), [255, 140, 0]);
+    assert!(
+        train_line > 200,
+        "the training curve's orange line is missing ({train_line} pixels)"
+    );
+    let eval_line = line_pixels(&dir.join("evaluation.png"), [0, 200, 255]);
+    assert!(
+        eval_line > 200,
+        "the evaluation curves' cyan line is missing ({eval_line} pixels)"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
+    let voxsim = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
+    assert!(
+        voxsim.join("122521-2cubes.csv").exists(),
+        "the VoxSim reference logs are not at {} (put the project's shared/ folder beside the checkout)",
+        voxsim.display()
+    );
+    let dir = tmp("novelty");
+    let script = format!(
+        r#"[
+            ImportVoxsim({voxsim:?}, "122521", "voxsim"),
+            Novelty(dataset: "voxsim", known: ["cube", "sphere"], features: "all", reps: 1,
+                    threshold: 25.0, protocol: "reference", seed: 0, out: "novelty"),
+            WaitJob,
+            Screenshot("novelty.png"),
+            Novelty(dataset: "voxsim", known: ["cube", "sphere"], reps: 5, out: "stopped"),
+            Train(preset: "accurate", steps: 100, out: "refused"),
+            WaitFrames(10),
+            StopJob,
+            Train(preset: "accurate", steps: 100000, seed: 0, out: "checkpoint"),
+            WaitFrames(30),
+            StopJob,
+            Quit,
+        ]"#
+    );
+    let (stats, err) = gui(&dir, &script, &[]);
+    assert_eq!(
+        job_statuses(&stats),
+        [
+            pair("novelty", "finished"),
+            pair("novelty", "stopped"),
+            pair("train", "stopped")
+        ],
+        "a second job while one runs is refused, not queued: {stats}\n{err}"
+    );
+    assert!(
+        !dir.join("stopped").exists(),
+        "a stopped novelty run wrote files"
+    );
+    assert!(!dir.join("refused").exists(), "a refused training ran");
+    let meta: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(dir.join("checkpoint/policy.json"))
+            .expect("a stopped training leaves a checkpoint"),
+    )
+    .expect("policy.json");
+    let steps = meta["steps"].as_u64().expect("steps");
+    assert!(
+        steps > 0 && steps < 100_000,
+        "the checkpoint is at step {steps}"
+    );
+    let json = |d: &Path| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(d.join("experiment.json")).expect("experiment.json"))
+            .expect("JSON")
+    };
+    let r = json(&dir.join("novelty"));
+    for (object, truth) in [
+        ("cylinder", "novel"),
+        ("capsule", "novel"),
+        ("small_cube", "known"),
+    ] {
+        assert_eq!(r["candidates"][object]["truth"], truth, "{object}: {r}");
+    }
+    let cli = dir.join("cli-novelty");
+    let dataset = dir.join("voxsim");
+    stackplay_ok(&[
+        "novelty".as_ref(),
+        "--dataset".as_ref(),
+        dataset.as_os_str(),
+        "--known".as_ref(),
+        "cube,sphere".as_ref(),
+        "--reps".as_ref(),
+        "1".as_ref(),
+        "--quiet".as_ref(),
+        "--out".as_ref(),
+        cli.as_os_str(),
+    ]);
+    assert_eq!(
+        r["candidates"],
+        json(&cli)["candidates"],
+        "the panel and `stackplay novelty` disagree"
+    );
+    let threshold = line_pixels(&dir.join("novelty.png"), [160, 32, 240]);
+    assert!(
+        threshold > 200,
+        "the strip plot's threshold line is missing ({threshold} pixels)"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -223,7 +223,8 @@ impl LoadedPolicy {
     }
 }
 
-fn read_meta(dir: &Path) -> Result<PolicyMeta, AgentError> {
+/// Reads `policy.json` of the policy directory `dir` (refusing other formats).
+pub fn read_meta(dir: &Path) -> Result<PolicyMeta, AgentError> {
     let p = dir.join(POLICY_JSON);
     let bytes = std::fs::read(&p).map_err(|e| AgentError::io(&p, e))?;
     let value: serde_json::Value = serde_json::from_slice(&bytes)

@@ -27,6 +27,19 @@ pub fn std_sample(xs: &[f64]) -> f64 {
     (xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (xs.len() - 1) as f64).sqrt()
 }
 
+/// Episodes over which the running mean of a reward curve is taken (the paper's figures).
+pub const RUNNING_MEAN: usize = 20;
+
+/// The running mean over the last [`RUNNING_MEAN`] values at each point.
+pub fn running_mean(v: &[f64]) -> Vec<f64> {
+    (0..v.len())
+        .map(|i| {
+            let w = &v[(i + 1).saturating_sub(RUNNING_MEAN)..=i];
+            w.iter().sum::<f64>() / w.len() as f64
+        })
+        .collect()
+}
+
 /// Wilson score interval for `successes` out of `n` at 95% (z = 1.96); (0, 1) when n = 0.
 pub fn wilson_ci95(successes: usize, n: usize) -> (f64, f64) {
     if n == 0 {

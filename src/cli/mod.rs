@@ -24,17 +24,12 @@ pub fn scene_path(given: Option<&Path>) -> PathBuf {
 /// it is there, else the one shipped beside the program's sources. Absolute paths and
 /// paths that exist are returned as they are.
 pub fn shipped(rel: &Path) -> PathBuf {
-    if rel.is_absolute() || rel.exists() {
-        rel.to_path_buf()
-    } else {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
-    }
+    stackplay::fsutil::shipped(rel)
 }
 
 /// The suite `name` (`assets/suites/<name>.ron`) or the suite file at a `.ron` path.
 pub fn load_suite(name: &str) -> anyhow::Result<stackplay::novelty::suite::Suite> {
-    let path = shipped(&stackplay::novelty::suite::suite_path(name, Path::new("")));
-    Ok(stackplay::novelty::suite::Suite::load(&path)?)
+    Ok(stackplay::novelty::suite::Suite::named(name)?)
 }
 
 /// A progress bar of `len` steps, hidden when `quiet`.

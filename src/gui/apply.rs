@@ -7,8 +7,12 @@ use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy::window::PrimaryWindow;
 use bevy_rapier3d::prelude::{QueryFilter, RapierConfiguration, ReadRapierContext};
 
+use std::sync::atomic::Ordering;
+
 use super::Speed;
 use super::command::UiCommand;
+use super::jobs::{Jobs, eval, novelty, train};
+use super::panels::{PanelState, Tab};
 use super::session::{Actor, Player, Session};
 use super::view::Orbit;
 use crate::agents::scripted::Scripted;
@@ -84,12 +88,97 @@ fn apply(world: &mut World, command: UiCommand) {
                 .observe(save_to_disk(path));
         }
         UiCommand::EditScene(file) => edit_scene(world, *file),
-        UiCommand::WaitFrames(_) => {}
-        // The stats file is written once, as the app exits (`write_stats_on_exit`).
+        UiCommand::WaitFrames(_) | UiCommand::WaitJob => {}
+        UiCommand::OpenPanel(name) => open_panel(world, &name),
+        c @ (UiCommand::Train(_)
+        | UiCommand::ResumeTrain(_)
+        | UiCommand::Evaluate(_)
+        | UiCommand::Novelty(_)) => start_job(world, &c),
+        UiCommand::StopJob => world.resource::<Jobs>().stop(),
+        UiCommand::PauseJob(on) => world.resource::<Jobs>().pause(on),
+        UiCommand::WatchTraining(on) => world.resource::<Jobs>().watch.store(on, Ordering::Relaxed),
+        UiCommand::Record(path) => record(world, path),
+        UiCommand::ImportVoxsim(dir, prefix, out) => {
+            let result = crate::dataset::voxsim::import_voxsim_to(
+                std::path::Path::new(&dir),
+                &prefix,
+                std::path::Path::new(&out),
+            );
+            match result {
+                Ok(ds) => hint(
+                    world,
+                    format!("imported {} objects into {out}", ds.objects.len()),
+                ),
+                Err(e) => hint(world, format!("not imported: {e}")),
+            }
+        }
+        // The stats file is written once, as the app exits (`finish_on_exit`).
         UiCommand::Quit => {
             world.write_message(AppExit::Success);
         }
     }
+}
+
+fn open_panel(world: &mut World, name: &str) {
+    match Tab::named(name) {
+        Some(t) => world.resource_mut::<PanelState>().tab = t,
+        None => hint(
+            world,
+            format!("no panel {name:?} (scene, training, evaluation, novelty)"),
+        ),
+    }
+}
+
+/// Starts a job as its panel's button does, and shows its panel with the command in its
+/// form; says why it did not start.
+fn start_job(world: &mut World, c: &UiCommand) {
+    let scene = world.resource::<Session>().scene.clone();
+    let mut jobs = world.resource_mut::<Jobs>();
+    let started = match c {
+        UiCommand::Train(t) => train::start(&mut jobs, &scene, t, false),
+        UiCommand::ResumeTrain(t) => train::start(&mut jobs, &scene, t, true),
+        UiCommand::Evaluate(e) => eval::start(&mut jobs, &scene, e),
+        UiCommand::Novelty(n) => novelty::start(&mut jobs, n),
+        _ => Ok(()),
+    };
+    match started {
+        Ok(()) => world
+            .resource_mut::<PanelState>()
+            .show_job(c, &scene.file.themes),
+        Err(e) => hint(world, e),
+    }
+}
+
+/// Turns the recording of jobs on (to `path`) or off (writing the file).
+fn record(world: &mut World, path: Option<String>) {
+    let mut jobs = world.resource_mut::<Jobs>();
+    let message = match (path, jobs.recorder.is_some()) {
+        (Some(_), true) => "already recording".to_owned(),
+        (Some(p), false) => {
+            let options = crate::recording::RecorderOptions {
+                file: Some(std::path::PathBuf::from(&p)),
+                every: 1,
+                application: "stackplay gui",
+                ..Default::default()
+            };
+            match crate::recording::Recorder::open(&options) {
+                Ok(opened) => match opened.recorder {
+                    Some(r) => {
+                        jobs.recorder = Some((r, p.clone()));
+                        format!("recording jobs to {p}")
+                    }
+                    None => format!("cannot record to {p}: {}", opened.warnings.join("; ")),
+                },
+                Err(e) => format!("cannot record: {e}"),
+            }
+        }
+        (None, _) => match jobs.finish_recording() {
+            Ok(Some(p)) => format!("recording written to {p}"),
+            Ok(None) => "not recording".to_owned(),
+            Err(e) => e,
+        },
+    };
+    hint(world, message);
 }
 
 fn fast_forward(world: &mut World, on: bool) {

@@ -45,6 +45,28 @@ pub enum UiCommand {
     Screenshot(String),
     /// Do nothing for this many frames.
     WaitFrames(u32),
+    /// Show a panel: `scene`, `training`, `evaluation` or `novelty`.
+    OpenPanel(String),
+    /// Train a policy for a preset of the window's scene (as the training panel's Start).
+    Train(TrainCommand),
+    /// Let a policy play with objects and write the dataset (the evaluation panel's Start).
+    Evaluate(EvalCommand),
+    /// Detect novelty in a dataset (the novelty panel's Start).
+    Novelty(NoveltyCommand),
+    /// Continue the stopped training in `out` (the training panel's Resume).
+    ResumeTrain(TrainCommand),
+    /// Wait until the running job has ended.
+    WaitJob,
+    /// Stop the running job (training leaves a checkpoint), and wait until it has stopped.
+    StopJob,
+    /// Pause or continue the running job.
+    PauseJob(bool),
+    /// Slow training to real time so each attempt can be followed in the 3D view.
+    WatchTraining(bool),
+    /// Import original VoxSim logs (folder, file prefix) into a dataset directory.
+    ImportVoxsim(String, String, String),
+    /// Record jobs started from now on to this .rrd file (`None`: stop and write it).
+    Record(Option<String>),
     /// Close the workbench.
     Quit,
 }
@@ -67,9 +89,120 @@ impl UiCommand {
             Self::PlayPolicy(p) if !matches!(p.as_str(), "centred" | "random") => {
                 Self::PlayPolicy(at(p))
             }
+            Self::Train(t) => Self::Train(TrainCommand {
+                out: at(t.out),
+                ..t
+            }),
+            Self::ResumeTrain(t) => Self::ResumeTrain(TrainCommand {
+                out: at(t.out),
+                ..t
+            }),
+            Self::Evaluate(e) => Self::Evaluate(EvalCommand {
+                policy: at(e.policy),
+                out: at(e.out),
+                ..e
+            }),
+            Self::Novelty(n) => Self::Novelty(NoveltyCommand {
+                dataset: at(n.dataset),
+                out: n.out.map(at),
+                ..n
+            }),
+            Self::Record(Some(p)) => Self::Record(Some(at(p))),
+            Self::ImportVoxsim(dir, prefix, out) => Self::ImportVoxsim(at(dir), prefix, at(out)),
             other => other,
         }
     }
+}
+
+/// A training job: what `stackplay train` takes.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct TrainCommand {
+    /// A preset of the window's scene.
+    pub preset: String,
+    /// `td3` or `ddpg` [td3].
+    #[serde(default = "td3")]
+    pub algo: String,
+    /// Training timesteps [the preset's].
+    #[serde(default)]
+    pub steps: Option<u64>,
+    #[serde(default)]
+    pub seed: u64,
+    /// The policy directory written.
+    pub out: String,
+}
+
+fn td3() -> String {
+    "td3".to_owned()
+}
+
+/// An evaluation job: what `stackplay eval` takes.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct EvalCommand {
+    /// The policy directory.
+    pub policy: String,
+    /// Objects [all the scene's themes].
+    #[serde(default)]
+    pub objects: Vec<String>,
+    /// Timesteps per object [1000].
+    #[serde(default = "thousand")]
+    pub steps: usize,
+    #[serde(default)]
+    pub seed: u64,
+    /// The dataset directory written.
+    pub out: String,
+}
+
+fn thousand() -> usize {
+    1000
+}
+
+/// A novelty job: what `stackplay novelty` takes.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct NoveltyCommand {
+    /// The dataset directory.
+    pub dataset: String,
+    /// Known classes (one experiment); empty with `suite`.
+    #[serde(default)]
+    pub known: Vec<String>,
+    /// A suite (a name in assets/suites/ or a file) instead of one experiment.
+    #[serde(default)]
+    pub suite: Option<String>,
+    /// `all` or `no-voxml` [all].
+    #[serde(default = "all")]
+    pub features: String,
+    /// Repetitions [10].
+    #[serde(default = "ten")]
+    pub reps: usize,
+    /// Threshold T [25].
+    #[serde(default = "twenty_five")]
+    pub threshold: f64,
+    /// `reference`, `paper` or `robust` [reference].
+    #[serde(default = "reference")]
+    pub protocol: String,
+    #[serde(default)]
+    pub seed: u64,
+    /// Training epochs [500].
+    #[serde(default = "five_hundred")]
+    pub epochs: usize,
+    /// Where the results and embeddings are written [nowhere].
+    #[serde(default)]
+    pub out: Option<String>,
+}
+
+fn all() -> String {
+    "all".to_owned()
+}
+fn ten() -> usize {
+    10
+}
+fn twenty_five() -> f64 {
+    crate::novelty::experiment::DEFAULT_THRESHOLD
+}
+fn reference() -> String {
+    "reference".to_owned()
+}
+fn five_hundred() -> usize {
+    500
 }
 
 /// Errors of reading a script.
@@ -91,17 +224,25 @@ pub enum ScriptError {
 }
 
 /// Reads a script: a RON list of commands, e.g. `[SelectObject("cube"), ClickAction(500.0, 500.0), Quit]`.
+/// Optional values are written bare (`steps: 300`, `Record("session.rrd")`).
 pub fn read_script(path: &Path) -> Result<Vec<UiCommand>, ScriptError> {
     let text = std::fs::read_to_string(path).map_err(|source| ScriptError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    let commands: Vec<UiCommand> = ron::from_str(&text).map_err(|e| ScriptError::Parse {
-        path: path.to_path_buf(),
-        line: e.position.line,
-        column: e.position.col,
-        message: e.code.to_string(),
-    })?;
+    // `steps: 300` for an optional value; `Train(preset: ..)` for a command of fields
+    let commands: Vec<UiCommand> = ron::Options::default()
+        .with_default_extension(
+            ron::extensions::Extensions::IMPLICIT_SOME
+                | ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES,
+        )
+        .from_str(&text)
+        .map_err(|e| ScriptError::Parse {
+            path: path.to_path_buf(),
+            line: e.position.line,
+            column: e.position.col,
+            message: e.code.to_string(),
+        })?;
     let dir = path.parent().unwrap_or(Path::new("."));
     Ok(commands.into_iter().map(|c| c.relative_to(dir)).collect())
 }
@@ -129,6 +270,33 @@ mod tests {
             UiCommand::Screenshot(dir.join("a.png").to_string_lossy().into_owned())
         );
         assert_eq!(c[4], UiCommand::PlayPolicy("centred".into()));
+        let jobs = dir.join("jobs.ron");
+        std::fs::write(
+            &jobs,
+            r#"[OpenPanel("training"), Train(preset: "accurate", algo: "td3", steps: 300, seed: 0, out: "policy"),
+               Evaluate(policy: "policy", objects: ["cube", "sphere"], steps: 100, seed: 0, out: "eval"),
+               Novelty(dataset: "eval", known: ["cube", "sphere"], features: "all", reps: 1, threshold: 25.0,
+                       protocol: "reference", seed: 0, out: "novelty"), WaitJob, StopJob]"#,
+        )
+        .expect("write");
+        let c = read_script(&jobs).expect("parse jobs");
+        let under = |p: &str| dir.join(p).to_string_lossy().into_owned();
+        let UiCommand::Train(t) = &c[1] else {
+            panic!("not a Train: {:?}", c[1]);
+        };
+        assert_eq!((t.steps, t.out.clone()), (Some(300), under("policy")));
+        let UiCommand::Evaluate(e) = &c[2] else {
+            panic!("not an Evaluate: {:?}", c[2]);
+        };
+        assert_eq!((e.policy.clone(), e.steps), (under("policy"), 100));
+        let UiCommand::Novelty(n) = &c[3] else {
+            panic!("not a Novelty: {:?}", c[3]);
+        };
+        assert_eq!(
+            (n.dataset.clone(), n.out.clone(), n.epochs),
+            (under("eval"), Some(under("novelty")), 500)
+        );
+        assert_eq!(c[4..], [UiCommand::WaitJob, UiCommand::StopJob]);
         let bad = dir.join("bad.ron");
         std::fs::write(&bad, "[\n  SelectObject(\"cube\"),\n  Jump(3),\n]").expect("write");
         let e = read_script(&bad).expect_err("unknown command").to_string();

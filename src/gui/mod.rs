@@ -4,6 +4,7 @@
 
 pub mod apply;
 pub mod command;
+pub mod jobs;
 pub mod panels;
 pub mod session;
 pub mod view;
@@ -69,7 +70,7 @@ impl Stats {
         if mean > 0.0 { 1000.0 / mean } else { 0.0 }
     }
 
-    fn summary(&self, session: &Session) -> serde_json::Value {
+    fn summary(&self, session: &Session, jobs: &jobs::Jobs) -> serde_json::Value {
         // The first frames (shader compilation, the first layout) are not play.
         let mut ms: Vec<f32> = self.frame_ms.iter().skip(10).copied().collect();
         ms.sort_by(f32::total_cmp);
@@ -96,6 +97,7 @@ impl Stats {
             "frame_ms_median": pick(0.5),
             "frame_ms_p95": pick(0.95),
             "attempts": attempts,
+            "jobs": jobs.records(),
         })
     }
 
@@ -104,7 +106,9 @@ impl Stats {
         let Some(path) = &self.path else {
             return;
         };
-        let json = self.summary(world.resource::<Session>()).to_string();
+        let json = self
+            .summary(world.resource::<Session>(), world.resource::<jobs::Jobs>())
+            .to_string();
         if let Err(e) = crate::fsutil::write_file_atomic(path, json.as_bytes()) {
             eprintln!("warning: cannot write {}: {e}", path.display());
         }
@@ -154,6 +158,8 @@ enum Wait {
         frames: u32,
     },
     File(PathBuf),
+    /// The running job has ended.
+    Job,
 }
 
 /// The script's commands, each started when the one before has finished.
@@ -165,7 +171,7 @@ struct Script {
 
 fn run_script(
     mut script: ResMut<Script>,
-    session: Res<Session>,
+    (session, jobs): (Res<Session>, Res<jobs::Jobs>),
     mut out: MessageWriter<UiCommand>,
 ) {
     if let Some(w) = &mut script.wait {
@@ -180,6 +186,7 @@ fn run_script(
                     || (*frames > 2 && session.aim.is_none() && session.in_flight.is_none())
             }
             Wait::File(p) => p.exists(),
+            Wait::Job => jobs.running().is_none(),
         };
         if !done {
             return;
@@ -196,14 +203,21 @@ fn run_script(
         },
         UiCommand::Screenshot(p) => Wait::File(PathBuf::from(p)),
         UiCommand::WaitFrames(n) => Wait::Frames((*n).max(1)),
+        UiCommand::WaitJob | UiCommand::StopJob => Wait::Job,
         _ => Wait::Frames(1),
     });
     out.write(next);
 }
 
-fn write_stats_on_exit(world: &mut World, mut cursor: Local<MessageCursor<AppExit>>) {
+/// As the window closes: stops the running job (waiting for it), writes the recording and
+/// the stats file.
+fn finish_on_exit(world: &mut World, mut cursor: Local<MessageCursor<AppExit>>) {
     let exiting = cursor.read(world.resource::<Messages<AppExit>>()).count() > 0;
-    if exiting && !world.resource::<Stats>().frame_ms.is_empty() {
+    if !exiting {
+        return;
+    }
+    jobs::stop_on_exit(&mut world.resource_mut::<jobs::Jobs>());
+    if !world.resource::<Stats>().frame_ms.is_empty() {
         world.resource::<Stats>().write(world);
     }
 }
@@ -237,15 +251,16 @@ impl Plugin for WorkbenchPlugin {
                 wait: None,
             })
             .init_resource::<panels::PanelState>()
+            .init_resource::<jobs::Jobs>()
             .add_systems(
                 Update,
                 (run_script, apply::apply_commands, drive_session)
                     .chain()
                     .before(DriveSet),
             )
-            .add_systems(Update, observe_cycle.after(DriveSet))
+            .add_systems(Update, (observe_cycle, jobs::poll_jobs).after(DriveSet))
             .add_systems(EguiPrimaryContextPass, panels::panels)
-            .add_systems(Last, (count_frames, write_stats_on_exit).chain());
+            .add_systems(Last, (count_frames, finish_on_exit).chain());
     }
 }
 

@@ -1,25 +1,85 @@
-//! The window's panels: controls, scene values and the session's attempts on the left, a
-//! HUD and the outcome banner over the scene. Panels only draw and ask: every button
-//! pushes a `UiCommand`.
+//! The window's panels: a tab bar over the left side (the scene and play, training,
+//! evaluation, novelty), a HUD and the outcome banner over the scene, and the running job's
+//! progress at the bottom. Panels only draw and ask: every button pushes a `UiCommand`.
+
+mod evaluation;
+mod novelty;
+mod plots;
+mod training;
 
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 
 use super::command::UiCommand;
+use super::jobs::Jobs;
 use super::session::{Player, Session};
 use super::{Speed, Stats};
 use crate::scene::SceneFile;
 use crate::sim::drive::{SimLoad, SimMode, SimRate};
 use crate::sim::{AttemptCycle, Outcome, SimClock, SimSettings};
 
-/// What the panels keep between frames (text fields, the scene form).
+/// The panels of the left side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Tab {
+    #[default]
+    Scene,
+    Training,
+    Evaluation,
+    Novelty,
+}
+
+impl Tab {
+    const ALL: [Tab; 4] = [Tab::Scene, Tab::Training, Tab::Evaluation, Tab::Novelty];
+
+    /// The panel called `name` (`scene`, `training`, `evaluation`, `novelty`).
+    pub fn named(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// Its name in scripts.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Scene => "scene",
+            Self::Training => "training",
+            Self::Evaluation => "evaluation",
+            Self::Novelty => "novelty",
+        }
+    }
+}
+
+/// What the panels keep between frames (the open tab, text fields, the forms).
 #[derive(Resource, Default)]
 pub struct PanelState {
+    pub tab: Tab,
     policy_dir: String,
     save_dir: String,
     scene_path: String,
     seed_text: String,
     form: Option<SceneFile>,
+    training: training::Form,
+    evaluation: evaluation::Form,
+    novelty: novelty::Form,
+}
+
+impl PanelState {
+    /// Opens the panel of a job command that started, its form showing the command.
+    pub fn show_job(&mut self, c: &UiCommand, themes: &[String]) {
+        match c {
+            UiCommand::Train(t) | UiCommand::ResumeTrain(t) => {
+                self.training.set(t);
+                self.tab = Tab::Training;
+            }
+            UiCommand::Evaluate(e) => {
+                self.evaluation.set(e, themes);
+                self.tab = Tab::Evaluation;
+            }
+            UiCommand::Novelty(n) => {
+                self.novelty.set(n);
+                self.tab = Tab::Novelty;
+            }
+            _ => {}
+        }
+    }
 }
 
 /// What the panels read.
@@ -43,7 +103,7 @@ pub fn panels(
     cycle: Res<AttemptCycle>,
     (rate, clock, load): (Res<SimRate>, Res<SimClock>, Res<SimLoad>),
     speed: Res<Speed>,
-    stats: Res<Stats>,
+    (stats, jobs, mut scene_rect): (Res<Stats>, Res<Jobs>, ResMut<super::view::SceneRect>),
     mut out: MessageWriter<UiCommand>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
@@ -65,21 +125,151 @@ pub fn panels(
             .layer_id(egui::LayerId::background())
             .max_rect(ctx.viewport_rect()),
     );
-    egui::Panel::left("controls")
+    job_bar_ui(&mut root, &jobs, session.hint.as_deref(), &mut asked);
+    let tab = state.tab;
+    // each tab its own panel, so each keeps its own width
+    egui::Panel::left(format!("panel-{}", tab.name()))
         .resizable(true)
-        .default_size(300.0)
+        .default_size(if tab == Tab::Scene { 300.0 } else { 560.0 })
         .show(&mut root, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| {
-                controls_ui(ui, &mut state, &view, &mut asked);
-                ui.separator();
-                scene_ui(ui, &mut state, &view, &mut asked);
-                ui.separator();
-                attempts_ui(ui, &mut state, &view, &mut asked);
+            tabs_ui(ui, &mut state, &mut asked);
+            ui.separator();
+            egui::ScrollArea::vertical().show(ui, |ui| match tab {
+                Tab::Scene => {
+                    controls_ui(ui, &mut state, &view, &mut asked);
+                    ui.separator();
+                    scene_ui(ui, &mut state, &view, &mut asked);
+                    ui.separator();
+                    attempts_ui(ui, &mut state, &view, &mut asked);
+                }
+                Tab::Training => training::ui(ui, &mut state.training, &view, &jobs, &mut asked),
+                Tab::Evaluation => {
+                    evaluation::ui(ui, &mut state.evaluation, &view, &jobs, &mut asked);
+                }
+                Tab::Novelty => novelty::ui(ui, &mut state.novelty, &jobs, &mut asked),
             });
         });
     hud_ui(ctx, &view);
+    // the 3D view draws only where no panel covers it (software renderers pay per pixel)
+    let free = root.available_rect_before_wrap();
+    scene_rect.0 = Some(Rect::new(free.min.x, free.min.y, free.max.x, free.max.y));
     out.write_batch(asked);
     Ok(())
+}
+
+fn tabs_ui(ui: &mut egui::Ui, state: &mut PanelState, out: &mut Vec<UiCommand>) {
+    ui.horizontal(|ui| {
+        for t in Tab::ALL {
+            let label = match t {
+                Tab::Scene => "Scene",
+                Tab::Training => "Training",
+                Tab::Evaluation => "Evaluation",
+                Tab::Novelty => "Novelty",
+            };
+            if ui.selectable_label(state.tab == t, label).clicked() {
+                out.push(UiCommand::OpenPanel(t.name().to_owned()));
+            }
+        }
+    });
+}
+
+/// The running job's progress, its Pause and Stop, and the recording toggle, under every tab.
+fn job_bar_ui(root: &mut egui::Ui, jobs: &Jobs, hint: Option<&str>, out: &mut Vec<UiCommand>) {
+    egui::Panel::bottom("jobs").show(root, |ui| {
+        if let Some(h) = hint {
+            ui.colored_label(egui::Color32::from_rgb(255, 200, 80), h);
+        }
+        ui.horizontal(|ui| {
+            match jobs.running() {
+                Some(kind) => {
+                    let (done, total) = progress(jobs, kind);
+                    let frac = if total > 0 {
+                        done as f32 / total as f32
+                    } else {
+                        0.0
+                    };
+                    ui.label(format!(
+                        "{} {:.0} s",
+                        kind.noun(),
+                        jobs.running_seconds().unwrap_or(0.0)
+                    ));
+                    ui.add(
+                        egui::ProgressBar::new(frac)
+                            .desired_width(260.0)
+                            .text(format!("{done}/{total}")),
+                    );
+                    let paused = jobs.paused();
+                    if ui
+                        .button(if paused { "Continue" } else { "Pause" })
+                        .clicked()
+                    {
+                        out.push(UiCommand::PauseJob(!paused));
+                    }
+                    if ui.button("Stop").clicked() {
+                        out.push(UiCommand::StopJob);
+                    }
+                }
+                None => {
+                    let last = jobs.history.last().map_or_else(
+                        || "no job yet".to_owned(),
+                        |r| {
+                            let status = format!("{:?}", r.status).to_lowercase();
+                            format!(
+                                "last job: {} {status} after {:.1} s",
+                                r.kind.noun(),
+                                r.seconds
+                            )
+                        },
+                    );
+                    ui.label(last);
+                }
+            }
+            ui.separator();
+            recording_ui(ui, jobs, out);
+        });
+    });
+}
+
+/// Work done and in all of the running job, in its own units.
+fn progress(jobs: &Jobs, kind: super::jobs::JobKind) -> (u64, u64) {
+    use super::jobs::{JobKind, read};
+    match kind {
+        JobKind::Train => {
+            let f = read(&jobs.train);
+            (f.steps_done, f.total)
+        }
+        JobKind::Evaluate => {
+            let f = read(&jobs.eval);
+            let done: usize = f.objects.iter().map(|o| o.records.len()).sum();
+            (done as u64, (f.attempts * f.objects.len()) as u64)
+        }
+        JobKind::Novelty => {
+            let f = read(&jobs.novelty);
+            (f.epochs_done, f.epochs_total)
+        }
+    }
+}
+
+fn recording_ui(ui: &mut egui::Ui, jobs: &Jobs, out: &mut Vec<UiCommand>) {
+    let id = egui::Id::new("recording-path");
+    let mut path: String = ui
+        .data_mut(|d| d.get_temp(id))
+        .unwrap_or_else(|| "session.rrd".to_owned());
+    match &jobs.recorder {
+        Some((_, at)) => {
+            ui.label(format!("recording jobs to {at}"));
+            if ui.button("Stop recording").clicked() {
+                out.push(UiCommand::Record(None));
+            }
+        }
+        None => {
+            ui.add(egui::TextEdit::singleline(&mut path).desired_width(140.0));
+            if ui.button("Record jobs").clicked() {
+                out.push(UiCommand::Record(Some(path.clone())));
+            }
+        }
+    }
+    ui.data_mut(|d| d.insert_temp(id, path));
 }
 
 fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Vec<UiCommand>) {

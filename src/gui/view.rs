@@ -123,7 +123,28 @@ impl Orbit {
     }
 }
 
-fn setup_view(mut commands: Commands, orbit: Res<Orbit>) {
+fn setup_view(
+    mut commands: Commands,
+    orbit: Res<Orbit>,
+    mut egui: ResMut<bevy_egui::EguiGlobalSettings>,
+) {
+    // The panels get a camera of their own over the whole window, so the 3D camera can draw
+    // only the part they leave free (bevy_egui's side_panel example).
+    egui.auto_create_primary_context = false;
+    commands.spawn((
+        bevy_egui::PrimaryEguiContext,
+        Camera2d,
+        bevy::camera::visibility::RenderLayers::none(),
+        Camera {
+            order: 1,
+            output_mode: bevy::camera::CameraOutputMode::Write {
+                blend_state: Some(bevy::render::render_resource::BlendState::ALPHA_BLENDING),
+                clear_color: ClearColorConfig::None,
+            },
+            clear_color: ClearColorConfig::Custom(Color::NONE),
+            ..default()
+        },
+    ));
     // Cheap enough for a software renderer: no MSAA, no tonemapping LUT, one shadow cascade
     // that covers only the table-top scene.
     commands.spawn((
@@ -245,9 +266,82 @@ pub fn set_shadows(world: &mut World, on: bool) {
 /// The 3D scene of the workbench.
 pub struct ViewPlugin;
 
+/// Where on the window the 3D view is drawn (logical pixels): what the panels leave free.
+#[derive(Resource, Default)]
+pub struct SceneRect(pub Option<Rect>);
+
+/// Fits the camera's viewport to the rect the panels leave free.
+fn fit_viewport(
+    rect: Res<SceneRect>,
+    window: Query<&Window, With<PrimaryWindow>>,
+    mut camera: Query<&mut Camera, With<Camera3d>>,
+) {
+    let (Some(r), Ok(w), Ok(mut cam)) = (rect.0, window.single(), camera.single_mut()) else {
+        return;
+    };
+    let full = UVec2::new(w.physical_width(), w.physical_height());
+    let scale = w.scale_factor();
+    let min = (r.min * scale)
+        .as_uvec2()
+        .min(full.saturating_sub(UVec2::ONE));
+    let size = ((r.max * scale).as_uvec2().min(full) - min).max(UVec2::ONE);
+    let same = cam
+        .viewport
+        .as_ref()
+        .is_some_and(|v| v.physical_position == min && v.physical_size == size);
+    if !same {
+        cam.viewport = Some(bevy::camera::Viewport {
+            physical_position: min,
+            physical_size: size,
+            ..default()
+        });
+    }
+}
+
+/// The training world's theme, shown in place of the window's own while training runs.
+#[derive(Component)]
+struct TrainingTheme;
+
+/// While training runs, shows the training world's theme where it is now (the window's
+/// own theme hidden); afterwards, the window's own again.
+fn show_training_world(
+    mut commands: Commands,
+    jobs: Res<super::jobs::Jobs>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut shown: Query<(Entity, &mut Transform), With<TrainingTheme>>,
+    mut own: Query<&mut Visibility, With<Theme>>,
+) {
+    let training = jobs.running() == Some(super::jobs::JobKind::Train);
+    let live = training
+        .then(|| super::jobs::read(&jobs.train).live.clone())
+        .flatten();
+    for mut v in &mut own {
+        v.set_if_neq(if live.is_some() {
+            Visibility::Hidden
+        } else {
+            Visibility::Inherited
+        });
+    }
+    match (live, shown.single_mut()) {
+        (Some((_, pose)), Ok((_, mut t))) => *t = pose,
+        (Some((def, pose)), Err(_)) => {
+            commands.spawn((
+                Mesh3d(meshes.add(mesh_of(&def.shape))),
+                MeshMaterial3d(materials.add(material_of(&def))),
+                pose,
+                TrainingTheme,
+            ));
+        }
+        (None, Ok((e, _))) => commands.entity(e).despawn(),
+        (None, Err(_)) => {}
+    }
+}
+
 impl Plugin for ViewPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<Orbit>()
+            .init_resource::<SceneRect>()
             .init_resource::<Press>()
             .add_systems(Startup, setup_view)
             .add_systems(
@@ -257,6 +351,8 @@ impl Plugin for ViewPlugin {
                     orbit_camera.run_if(not(bevy_egui::input::egui_wants_any_pointer_input)),
                     place_camera,
                     draw_markers,
+                    show_training_world,
+                    fit_viewport,
                 )
                     .chain(),
             );

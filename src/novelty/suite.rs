@@ -96,7 +96,13 @@ impl Suite {
             .collect()
     }
 
-    /// The entry named `name`.
+    /// The suite `name` (`assets/suites/<name>.ron`, in the working directory or shipped)
+    /// or the suite file at a `.ron` path.
+    pub fn named(name: &str) -> Result<Self, ConfigError> {
+        Self::load(&crate::fsutil::shipped(&suite_path(name, Path::new(""))))
+    }
+
+    /// The experiment called `name`.
     pub fn entry(&self, name: &str) -> Option<&SuiteEntry> {
         self.file.experiments.iter().find(|e| e.name == name)
     }

@@ -17,6 +17,17 @@ pub struct RunSummary {
     pub mean_episode_reward: f64,
 }
 
+/// The reward of each episode: the cumulative reward of its last attempt.
+pub fn episode_rewards(records: &[EpisodeRecord]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for (i, r) in records.iter().enumerate() {
+        if records.get(i + 1).is_none_or(|n| n.episode != r.episode) {
+            out.push(r.cum_reward);
+        }
+    }
+    out
+}
+
 impl RunSummary {
     /// Summarises `records` (rows of whole episodes, in episode order) of `object`.
     pub fn of(object: &str, records: &[EpisodeRecord]) -> Self {

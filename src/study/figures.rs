@@ -12,10 +12,11 @@ use plotters::prelude::*;
 use super::StudyError;
 use super::plan::PairTable;
 use super::run::Outputs;
+use crate::analysis::stats::{RUNNING_MEAN, running_mean};
 use crate::dataset::Dataset;
-use crate::dataset::record::EpisodeRecord;
 use crate::novelty::encode::FeatureSet;
 use crate::novelty::experiment::ExperimentResult;
+use crate::sim::summary::episode_rewards;
 
 /// One figure of the report.
 #[derive(Debug, Clone)]
@@ -28,9 +29,6 @@ pub struct Figure {
 
 type Drawn = Result<(), Box<dyn Error>>;
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
-
-/// Episodes over which the running mean of a reward curve is taken.
-pub const RUNNING_MEAN: usize = 20;
 
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
@@ -168,27 +166,6 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
         )?;
     }
     Ok(figs)
-}
-
-/// The running mean over the last [`RUNNING_MEAN`] values at each point.
-pub fn running_mean(v: &[f64]) -> Vec<f64> {
-    (0..v.len())
-        .map(|i| {
-            let w = &v[(i + 1).saturating_sub(RUNNING_MEAN)..=i];
-            w.iter().sum::<f64>() / w.len() as f64
-        })
-        .collect()
-}
-
-/// The reward of each episode: the cumulative reward of its last attempt.
-pub fn episode_rewards(records: &[EpisodeRecord]) -> Vec<f64> {
-    let mut out = Vec::new();
-    for (i, r) in records.iter().enumerate() {
-        if records.get(i + 1).is_none_or(|n| n.episode != r.episode) {
-            out.push(r.cum_reward);
-        }
-    }
-    out
 }
 
 fn bounds(series: &[&[f64]]) -> (f64, f64) {
@@ -363,7 +340,8 @@ fn heat_map(a: &Area, t: &PairTable, title: &str, axes: (&str, &str)) -> Drawn {
 }
 
 /// Experiments paired by known classes, with the VoxML features first.
-fn pairs(rs: &[ExperimentResult]) -> Vec<Vec<&ExperimentResult>> {
+/// Results grouped by known classes, the one with all features first in each group.
+pub(crate) fn pairs(rs: &[ExperimentResult]) -> Vec<Vec<&ExperimentResult>> {
     let mut groups: Vec<Vec<&ExperimentResult>> = Vec::new();
     for r in rs {
         match groups.iter_mut().find(|g| g[0].known == r.known) {

@@ -428,7 +428,10 @@ fn novelty(
     })
     .map_err(|e| match e {
         NoveltyError::Stopped => StudyError::Stopped,
-        NoveltyError::Experiment { name: experiment, source } => StudyError::Experiment {
+        NoveltyError::Experiment {
+            name: experiment,
+            source,
+        } => StudyError::Experiment {
             dataset: name.to_owned(),
             experiment,
             source,

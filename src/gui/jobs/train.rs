@@ -1,0 +1,222 @@
+//! A training job: `stackplay train` on a worker thread. Its feed holds the curves the
+//! training panel plots and the pose of the training world's theme, which the 3D view shows.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use bevy::prelude::*;
+
+use super::{Control, Feed, JobEnd, JobKind, Jobs};
+use crate::agents::stacking::{REWARD_SCALE, TrainJob, TrainOutcome, TrainPlan, train_preset};
+use crate::agents::td3::Algorithm;
+use crate::env::{EnvHook, EnvKey};
+use crate::gui::command::TrainCommand;
+use crate::objects::ObjectDef;
+use crate::observe::{Observer, Observers, Report};
+use crate::recording::Context;
+use crate::scene::Scene;
+use crate::sim::{CycleSet, SimClock, SimStep, Theme};
+
+/// What the training panel draws.
+#[derive(Debug, Default)]
+pub struct TrainFeed {
+    /// What is being trained (`preset, algorithm, seed -> out`).
+    pub title: String,
+    pub steps_done: u64,
+    pub total: u64,
+    /// Steps done when this run started (a resumed run starts past 0).
+    pub first_step: u64,
+    pub started: Option<Instant>,
+    /// Reward of each finished episode (world units), with the timestep it ended at.
+    pub episodes: Vec<[f64; 2]>,
+    /// Critic and actor losses by timestep.
+    pub critic_loss: Vec<[f64; 2]>,
+    pub actor_loss: Vec<[f64; 2]>,
+    /// Gradient updates so far.
+    pub updates: u64,
+    /// The training world's theme and where it is now.
+    pub live: Option<(ObjectDef, Transform)>,
+    /// The policy directory written.
+    pub out: PathBuf,
+}
+
+impl TrainFeed {
+    /// Gradient updates per wall second of this run.
+    pub fn updates_per_second(&self) -> f64 {
+        let s = self.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        if s > 0.0 {
+            self.updates as f64 / s
+        } else {
+            0.0
+        }
+    }
+
+    /// Wall seconds left at this run's pace.
+    pub fn seconds_left(&self) -> Option<f64> {
+        let s = self.started?.elapsed().as_secs_f64();
+        let done = self.steps_done.saturating_sub(self.first_step);
+        (done > 0).then(|| s / done as f64 * self.total.saturating_sub(self.steps_done) as f64)
+    }
+}
+
+/// Takes each training step into the feed; holds the worker while paused.
+struct TrainObserver {
+    feed: Feed<TrainFeed>,
+    control: Control,
+}
+
+impl Observer for TrainObserver {
+    fn report(&self, report: &Report<'_>) {
+        let Report::TrainStep { info, total } = report else {
+            return;
+        };
+        {
+            let mut f = super::read(&self.feed);
+            f.steps_done = info.step;
+            f.total = *total;
+            let x = info.step as f64;
+            if let Some(r) = info.episode_return {
+                f.episodes.push([x, f64::from(r / REWARD_SCALE)]);
+            }
+            if let Some(u) = &info.update {
+                f.updates += 1;
+                f.critic_loss.push([x, f64::from(u.critic_loss)]);
+                if let Some(a) = u.actor_loss {
+                    f.actor_loss.push([x, f64::from(a)]);
+                }
+            }
+        }
+        self.control.wait_while_paused();
+    }
+
+    fn should_stop(&self) -> bool {
+        self.control.stop.is_raised()
+    }
+}
+
+/// Joins the training world: copies its theme's pose into the feed after every physics
+/// step, and with `watch` on sleeps each step's simulated time, so training runs at real
+/// speed. Neither changes what is learned.
+struct LiveHook {
+    feed: Feed<TrainFeed>,
+    watch: Arc<AtomicBool>,
+}
+
+#[derive(Resource)]
+struct Live {
+    feed: Feed<TrainFeed>,
+    watch: Arc<AtomicBool>,
+}
+
+impl EnvHook for LiveHook {
+    fn attach(&self, app: &mut App, _: &EnvKey) {
+        app.insert_resource(Live {
+            feed: self.feed.clone(),
+            watch: self.watch.clone(),
+        })
+        .add_systems(SimStep, copy_pose.in_set(CycleSet::Observe));
+    }
+}
+
+fn copy_pose(
+    live: Res<Live>,
+    clock: Res<SimClock>,
+    settings: Res<crate::sim::SimSettings>,
+    theme: Query<&Transform, With<Theme>>,
+) {
+    if let Ok(pose) = theme.single() {
+        super::read(&live.feed).live = Some((settings.theme.clone(), *pose));
+    }
+    if live.watch.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_secs_f32(clock.dt));
+    }
+}
+
+fn algorithm(name: &str) -> Result<Algorithm, String> {
+    match name {
+        "td3" => Ok(Algorithm::Td3),
+        "ddpg" => Ok(Algorithm::Ddpg),
+        other => Err(format!("unknown algorithm {other:?} (td3 | ddpg)")),
+    }
+}
+
+/// Starts training `cmd` on `scene` (continuing the checkpoint in `cmd.out` with `resume`),
+/// as `stackplay train [--resume]` does; the same preset and seed give the same weights.
+pub fn start(
+    jobs: &mut Jobs,
+    scene: &Scene,
+    cmd: &TrainCommand,
+    resume: bool,
+) -> Result<(), String> {
+    let algo = algorithm(&cmd.algo)?;
+    let plan = TrainPlan::new(scene, &cmd.preset, algo, cmd.steps).map_err(|e| e.to_string())?;
+    let out = PathBuf::from(&cmd.out);
+    let first_step = if resume {
+        crate::agents::policy::read_meta(&out)
+            .map_err(|e| format!("nothing to resume in {}: {e}", out.display()))?
+            .steps
+    } else {
+        0
+    };
+    let feed = Arc::clone(&jobs.train);
+    let recorder = jobs.recorder();
+    let watch = Arc::clone(&jobs.watch);
+    let scene = scene.clone();
+    let seed = cmd.seed;
+    let title = format!(
+        "{} ({algo:?}, seed {seed}) -> {}",
+        plan.preset,
+        out.display()
+    );
+    jobs.start(JobKind::Train, move |control| {
+        *super::read(&feed) = TrainFeed {
+            title,
+            total: plan.steps,
+            first_step,
+            steps_done: first_step,
+            started: Some(Instant::now()),
+            out: out.clone(),
+            ..TrainFeed::default()
+        };
+        let hooks =
+            crate::recording::hooks(recorder.as_ref(), Context::Train).with(Arc::new(LiveHook {
+                feed: Arc::clone(&feed),
+                watch,
+            }));
+        let observer = TrainObserver {
+            feed: Arc::clone(&feed),
+            control: control.clone(),
+        };
+        let curves = recorder.as_ref().map(|r| r.training(REWARD_SCALE));
+        let mut observers = Observers(vec![&observer]);
+        if let Some(c) = &curves {
+            observers.0.push(c);
+        }
+        let job = TrainJob {
+            scene: &scene,
+            plan: &plan,
+            seed,
+            out: &out,
+            resume,
+            hooks: &hooks,
+        };
+        let end = match train_preset(job, &observers) {
+            Ok(TrainOutcome::Finished(meta)) => JobEnd::finished(format!(
+                "trained `{}` for {} steps ({} episodes); saved to {}",
+                plan.preset,
+                meta.steps,
+                meta.curve.episode_rewards.len(),
+                out.display()
+            )),
+            Ok(TrainOutcome::Stopped { step, .. }) => JobEnd::stopped(format!(
+                "stopped at step {step}: checkpoint saved to {}; Resume continues it",
+                out.display()
+            )),
+            Err(e) => JobEnd::failed(format!("training failed: {e}")),
+        };
+        super::read(&feed).live = None;
+        end
+    })
+}

@@ -1,0 +1,521 @@
+//! The novelty panel: a dataset, known classes, features, repetitions, threshold, protocol
+//! and seed; one experiment or the suite. Results fill in as repetitions finish: verdicts
+//! and D per candidate against T, the dev-test confusion, the dataset's CCA table, the
+//! embeddings' PCA scatter, the OOD scores, and for a suite the accuracy bars.
+
+use bevy_egui::egui;
+use egui_plot::{Bar, BarChart, HLine, Legend, Line, MarkerShape, Plot, PlotPoints, Points};
+
+use super::plots::{self, THRESHOLD_LINE};
+use crate::analysis::stats::wilson_ci95;
+use crate::gui::command::{NoveltyCommand, UiCommand};
+use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
+use crate::gui::jobs::{JobKind, Jobs, read};
+use crate::novelty::encode::FeatureSet;
+use crate::novelty::experiment::{DEFAULT_THRESHOLD, Truth};
+
+/// The novelty form.
+#[derive(Debug, Clone)]
+pub struct Form {
+    dataset: String,
+    /// The dataset's objects, read when the path changes (or why they could not be).
+    objects: Option<(String, Result<Vec<String>, String>)>,
+    known: Vec<String>,
+    no_voxml: bool,
+    reps: usize,
+    threshold: f64,
+    protocol: String,
+    seed: u64,
+    epochs: usize,
+    out: String,
+    voxsim: [String; 3],
+    /// The experiment shown.
+    shown: usize,
+}
+
+impl Default for Form {
+    fn default() -> Self {
+        Self {
+            dataset: "datasets/mine".to_owned(),
+            objects: None,
+            known: Vec::new(),
+            no_voxml: false,
+            reps: 10,
+            threshold: DEFAULT_THRESHOLD,
+            protocol: "reference".to_owned(),
+            seed: 0,
+            epochs: 500,
+            out: String::new(),
+            voxsim: [String::new(), String::new(), "datasets/voxsim".to_owned()],
+            shown: 0,
+        }
+    }
+}
+
+impl Form {
+    /// Shows what `c` asked for (a script's job, as if typed in).
+    pub fn set(&mut self, c: &NoveltyCommand) {
+        self.dataset = c.dataset.clone();
+        if c.suite.is_none() {
+            self.known = c.known.clone();
+        }
+        self.no_voxml = c.features == "no-voxml";
+        self.reps = c.reps;
+        self.threshold = c.threshold;
+        self.protocol = c.protocol.clone();
+        self.seed = c.seed;
+        self.epochs = c.epochs;
+        self.out = c.out.clone().unwrap_or_default();
+    }
+
+    fn command(&self, suite: Option<&str>) -> NoveltyCommand {
+        NoveltyCommand {
+            dataset: self.dataset.clone(),
+            known: if suite.is_some() {
+                Vec::new()
+            } else {
+                self.known.clone()
+            },
+            suite: suite.map(str::to_owned),
+            features: if self.no_voxml { "no-voxml" } else { "all" }.to_owned(),
+            reps: self.reps,
+            threshold: self.threshold,
+            protocol: self.protocol.clone(),
+            seed: self.seed,
+            epochs: self.epochs,
+            out: (!self.out.trim().is_empty()).then(|| self.out.clone()),
+        }
+    }
+
+    /// The dataset's object names, read again when the path changed.
+    fn objects(&mut self) -> Result<Vec<String>, String> {
+        let stale = self
+            .objects
+            .as_ref()
+            .is_none_or(|(p, _)| *p != self.dataset);
+        if stale {
+            let names = crate::dataset::Dataset::load(std::path::Path::new(&self.dataset))
+                .map(|ds| ds.objects.iter().map(|o| o.name.clone()).collect())
+                .map_err(|e| e.to_string());
+            self.objects = Some((self.dataset.clone(), names));
+        }
+        self.objects
+            .as_ref()
+            .map_or_else(|| Ok(Vec::new()), |(_, names)| names.clone())
+    }
+}
+
+fn dataset_ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiCommand>) {
+    ui.horizontal(|ui| {
+        ui.label("dataset");
+        ui.text_edit_singleline(&mut f.dataset);
+        let last = read(&jobs.eval).written.clone();
+        if let Some(p) = last
+            && ui
+                .button("last evaluation")
+                .on_hover_text(p.display().to_string())
+                .clicked()
+        {
+            f.dataset = p.display().to_string();
+        }
+    });
+    egui::CollapsingHeader::new("import VoxSim logs").show(ui, |ui| {
+        for (label, text) in ["folder", "prefix", "to"].iter().zip(f.voxsim.iter_mut()) {
+            ui.horizontal(|ui| {
+                ui.label(*label);
+                ui.text_edit_singleline(text);
+            });
+        }
+        if ui.button("Import").clicked() {
+            let [dir, prefix, to] = f.voxsim.clone();
+            out.push(UiCommand::ImportVoxsim(dir, prefix, to.clone()));
+            f.dataset = to;
+        }
+    });
+}
+
+fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
+    let names = f.objects();
+    match &names {
+        Ok(names) => {
+            f.known.retain(|k| names.contains(k));
+            ui.horizontal_wrapped(|ui| {
+                ui.label("known classes");
+                for n in names {
+                    let mut on = f.known.contains(n);
+                    if ui.checkbox(&mut on, n).changed() {
+                        if on {
+                            f.known.push(n.clone());
+                        } else {
+                            f.known.retain(|k| k != n);
+                        }
+                    }
+                }
+            });
+        }
+        Err(e) => {
+            ui.colored_label(egui::Color32::from_rgb(255, 200, 80), e);
+        }
+    }
+    egui::Grid::new("novelty-form")
+        .num_columns(4)
+        .show(ui, |ui| {
+            ui.label("features");
+            ui.horizontal(|ui| {
+                ui.radio_value(&mut f.no_voxml, false, "all");
+                ui.radio_value(&mut f.no_voxml, true, "without VoxML");
+            });
+            ui.label("protocol");
+            egui::ComboBox::from_id_salt("protocol")
+                .selected_text(&f.protocol)
+                .show_ui(ui, |ui| {
+                    for p in ["reference", "paper", "robust"] {
+                        ui.selectable_value(&mut f.protocol, p.to_owned(), p);
+                    }
+                });
+            ui.end_row();
+            ui.label("repetitions");
+            ui.add(egui::DragValue::new(&mut f.reps).range(1..=100));
+            ui.label("threshold T");
+            ui.add(
+                egui::DragValue::new(&mut f.threshold)
+                    .range(0.0..=1e6)
+                    .speed(0.5),
+            );
+            ui.end_row();
+            ui.label("seed");
+            ui.add(egui::DragValue::new(&mut f.seed));
+            ui.label("epochs");
+            ui.add(egui::DragValue::new(&mut f.epochs).range(1..=10_000));
+            ui.end_row();
+            ui.label("write to");
+            ui.add(egui::TextEdit::singleline(&mut f.out).hint_text("(nowhere)"));
+            ui.end_row();
+        });
+}
+
+/// Draws the panel.
+pub fn ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiCommand>) {
+    ui.heading("Novelty");
+    dataset_ui(ui, f, jobs, out);
+    form_ui(ui, f);
+    let running = jobs.running() == Some(JobKind::Novelty);
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(!running, egui::Button::new("Run experiment"))
+            .clicked()
+        {
+            out.push(UiCommand::Novelty(f.command(None)));
+        }
+        if ui
+            .add_enabled(!running, egui::Button::new("Run the paper's suite A-H"))
+            .clicked()
+        {
+            out.push(UiCommand::Novelty(f.command(Some("paper"))));
+        }
+    });
+    let feed = read(&jobs.novelty);
+    if feed.experiments.is_empty() {
+        ui.label("Tick the known classes and run: results fill in as each repetition finishes.");
+        return;
+    }
+    ui.label(&feed.title);
+    if let Some(p) = &feed.written {
+        ui.label(format!("results written to {}", p.display()));
+    }
+    if feed.experiments.len() > 1 {
+        suite_bars(ui, &feed);
+    }
+    f.shown = f.shown.min(feed.experiments.len() - 1);
+    egui::ComboBox::from_label("experiment")
+        .selected_text(&feed.experiments[f.shown].name)
+        .show_ui(ui, |ui| {
+            for (i, x) in feed.experiments.iter().enumerate() {
+                ui.selectable_value(
+                    &mut f.shown,
+                    i,
+                    format!("{}: known {}", x.name, x.known.join(", ")),
+                );
+            }
+        });
+    experiment_ui(ui, &feed, &feed.experiments[f.shown]);
+}
+
+/// Per candidate: truth, verdict counts, accuracy with its interval, from the repetitions done.
+fn candidates_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    egui::Grid::new("candidates").striped(true).show(ui, |ui| {
+        for h in ["object", "truth", "novel", "known", "accuracy", "95% CI"] {
+            ui.strong(h);
+        }
+        ui.end_row();
+        for (o, name) in feed.objects.iter().enumerate() {
+            let vs: Vec<_> = x.done.iter().filter_map(|r| r.verdicts.get(o)).collect();
+            let Some(truth) = vs.first().map(|v| v.truth) else {
+                continue;
+            };
+            let novel = vs.iter().filter(|v| v.novel).count();
+            let right = vs
+                .iter()
+                .filter(|v| v.novel == (truth == Truth::Novel))
+                .count();
+            let (lo, hi) = wilson_ci95(right, vs.len());
+            ui.label(name);
+            ui.label(format!("{truth:?}").to_lowercase());
+            ui.label(novel.to_string());
+            ui.label((vs.len() - novel).to_string());
+            ui.label(format!("{:.2}", right as f64 / vs.len() as f64));
+            ui.label(format!("[{lo:.2}, {hi:.2}]"));
+            ui.end_row();
+        }
+    });
+}
+
+/// D of every repetition per candidate, with T marked; where D is infinite or undefined
+/// (the outlier ratio is infinite) a triangle at the top stands for it.
+fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    let names = feed.objects.clone();
+    let finite = x
+        .done
+        .iter()
+        .flat_map(|r| &r.verdicts)
+        .map(|v| v.dissimilarity);
+    let top = finite
+        .filter(|d| d.is_finite())
+        .fold(2.0 * x.threshold, f64::max)
+        * 1.1;
+    let spread = |k: usize| {
+        if x.reps > 1 {
+            0.3 * (k as f64 / (x.reps - 1) as f64 - 0.5)
+        } else {
+            0.0
+        }
+    };
+    Plot::new(format!("strip-{}", x.name))
+        .height(180.0)
+        .legend(Legend::default())
+        .include_y(0.0)
+        .y_axis_label("D")
+        .x_axis_formatter(move |m, _| {
+            let i = m.value.round();
+            if (m.value - i).abs() < 1e-6 && i >= 0.0 {
+                names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .show(ui, |p| {
+            for (o, name) in feed.objects.iter().enumerate() {
+                let ds: Vec<(usize, f64)> = x
+                    .done
+                    .iter()
+                    .filter_map(|r| r.verdicts.get(o).map(|v| (r.rep, v.dissimilarity)))
+                    .collect();
+                let at = |k: usize, d: f64| [o as f64 + spread(k), d];
+                let pts: Vec<[f64; 2]> = ds
+                    .iter()
+                    .filter(|(_, d)| d.is_finite())
+                    .map(|&(k, d)| at(k, d))
+                    .collect();
+                let inf: Vec<[f64; 2]> = ds
+                    .iter()
+                    .filter(|(_, d)| !d.is_finite())
+                    .map(|&(k, _)| at(k, top))
+                    .collect();
+                let c = plots::colour(o);
+                p.points(
+                    Points::new(name.clone(), PlotPoints::from(pts))
+                        .color(c)
+                        .radius(3.5),
+                );
+                p.points(
+                    Points::new(name.clone(), PlotPoints::from(inf))
+                        .color(c)
+                        .radius(5.0)
+                        .shape(MarkerShape::Up),
+                );
+            }
+            p.hline(
+                HLine::new(format!("T = {}", x.threshold), x.threshold)
+                    .color(THRESHOLD_LINE)
+                    .width(3.0),
+            );
+        });
+}
+
+fn experiment_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    ui.label(format!(
+        "{}: known {} | features {} | {} of {} repetitions done",
+        x.name,
+        x.known.join(", "),
+        x.features.name(),
+        x.done.len(),
+        x.reps
+    ));
+    candidates_ui(ui, feed, x);
+    strip_plot(ui, feed, x);
+    ui.columns(2, |c| {
+        c[0].strong("dev-test confusion (rows true, columns predicted)");
+        confusion_ui(&mut c[0], feed, x);
+        c[1].strong("first canonical correlation");
+        match &feed.cca {
+            Some(Ok(t)) => plots::heat_map(&mut c[1], &t.objects, &t.objects, &t.first, 1.0, |v| {
+                format!("{v:.3}")
+            }),
+            Some(Err(e)) => {
+                c[1].label(e);
+            }
+            None => {
+                c[1].label("reading the dataset");
+            }
+        }
+    });
+    scatter(ui, feed, x);
+    if let Some(r) = &x.result {
+        ui.strong("OOD scores (mean over repetitions)");
+        egui::Grid::new("ood").striped(true).show(ui, |ui| {
+            for h in ["score", "AUROC", "FPR at 95% TPR"] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            let fmt = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"));
+            for (name, o) in &r.ood {
+                ui.label(name);
+                ui.label(fmt(o.auroc));
+                ui.label(fmt(o.fpr95));
+                ui.end_row();
+            }
+        });
+    }
+}
+
+fn confusion_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    let classes: Vec<String> = feed
+        .objects
+        .iter()
+        .filter(|o| x.known.contains(o))
+        .cloned()
+        .collect();
+    let n = classes.len();
+    let mut sum = vec![vec![0.0; n]; n];
+    for r in &x.done {
+        for (row, add) in sum.iter_mut().zip(&r.confusion) {
+            for (c, a) in row.iter_mut().zip(add) {
+                *c += *a as f64;
+            }
+        }
+    }
+    let max = sum.iter().flatten().copied().fold(0.0, f64::max);
+    plots::heat_map(ui, &classes, &classes, &sum, max, |v| format!("{v:.0}"));
+}
+
+/// The latest repetition's embeddings on their first two principal components: known
+/// classes filled, candidates hollow; hovering a point names its object and episode.
+fn scatter(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    let episodes: Vec<(String, Vec<u32>)> = feed
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(o, name)| {
+            (
+                name.clone(),
+                x.scatter
+                    .iter()
+                    .filter(|p| p.object == o)
+                    .map(|p| p.episode)
+                    .collect(),
+            )
+        })
+        .collect();
+    let lookup = episodes.clone();
+    Plot::new(format!("pca-{}", x.name))
+        .height(260.0)
+        .legend(Legend::default())
+        .x_axis_label("PC 1")
+        .y_axis_label("PC 2")
+        .label_formatter(move |pos| match pos {
+            egui_plot::HoverPosition::NearDataPoint {
+                plot_name, index, ..
+            } => {
+                let ep = lookup
+                    .iter()
+                    .find(|(n, _)| n == plot_name)
+                    .and_then(|(_, e)| e.get(*index))?;
+                Some(format!("{plot_name}, episode {ep}"))
+            }
+            egui_plot::HoverPosition::Elsewhere { .. } => None,
+        })
+        .show(ui, |p| {
+            for (o, (name, _)) in episodes.iter().enumerate() {
+                let pts: Vec<[f64; 2]> = x
+                    .scatter
+                    .iter()
+                    .filter(|s| s.object == o)
+                    .map(|s| s.xy)
+                    .collect();
+                let known = x.known.contains(name);
+                p.points(
+                    Points::new(name.clone(), PlotPoints::from(pts))
+                        .color(plots::colour(o))
+                        .filled(known)
+                        .shape(MarkerShape::Circle)
+                        .radius(3.0),
+                );
+            }
+        });
+}
+
+/// Mean accuracy per experiment with its 95% interval, with and without VoxML side by side.
+fn suite_bars(ui: &mut egui::Ui, feed: &NoveltyFeed) {
+    let results: Vec<_> = feed
+        .experiments
+        .iter()
+        .filter_map(|x| x.result.clone())
+        .collect();
+    let groups = crate::study::figures::pairs(&results);
+    let labels: Vec<String> = groups
+        .iter()
+        .map(|g| {
+            g.iter()
+                .map(|r| r.name.as_str())
+                .collect::<Vec<_>>()
+                .join("|")
+        })
+        .collect();
+    let mut bars = [Vec::new(), Vec::new()];
+    let mut whiskers = Vec::new();
+    for (g, group) in groups.iter().enumerate() {
+        for r in group {
+            let f = usize::from(r.features != FeatureSet::All);
+            let at = g as f64 + if f == 0 { -0.18 } else { 0.18 };
+            bars[f].push(Bar::new(at, r.mean_accuracy).width(0.34).name(&r.name));
+            let ci = crate::study::summary::ExperimentSummary::of(r, None).ci95;
+            whiskers.push([[at, ci[0]], [at, ci[1]]]);
+        }
+    }
+    Plot::new("suite-bars")
+        .height(200.0)
+        .legend(Legend::default())
+        .include_y(0.0)
+        .include_y(1.05)
+        .y_axis_label("mean accuracy")
+        .x_axis_formatter(move |m, _| {
+            let i = m.value.round();
+            if (m.value - i).abs() < 1e-6 && i >= 0.0 {
+                labels.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .show(ui, |p| {
+            let [all, no] = bars;
+            p.bar_chart(BarChart::new("with VoxML features", all).color(plots::colour(0)));
+            p.bar_chart(BarChart::new("without", no).color(plots::colour(1)));
+            for w in whiskers {
+                p.line(
+                    Line::new("", PlotPoints::from(w.to_vec()))
+                        .color(egui::Color32::BLACK)
+                        .width(2.0),
+                );
+            }
+        });
+}

@@ -1,0 +1,197 @@
+//! The training panel: preset, algorithm, steps and seed; Start, Pause, Stop and Resume;
+//! the reward curve and the losses as training runs.
+
+use std::sync::atomic::Ordering;
+
+use bevy_egui::egui;
+use egui_plot::{Legend, Line, Plot, PlotPoints};
+
+use super::View;
+use super::plots::{self, TRAIN_LINE};
+use crate::gui::command::{TrainCommand, UiCommand};
+use crate::gui::jobs::{JobKind, Jobs, read};
+
+/// The training form.
+#[derive(Debug, Clone)]
+pub struct Form {
+    preset: String,
+    algo: String,
+    /// 0: the preset's.
+    steps: u64,
+    seed: u64,
+    out: String,
+    losses: bool,
+}
+
+impl Default for Form {
+    fn default() -> Self {
+        Self {
+            preset: String::new(),
+            algo: "td3".to_owned(),
+            steps: 0,
+            seed: 0,
+            out: "policies/mine".to_owned(),
+            losses: false,
+        }
+    }
+}
+
+impl Form {
+    /// Shows what `c` asked for (a script's job, as if typed in).
+    pub fn set(&mut self, c: &TrainCommand) {
+        self.preset = c.preset.clone();
+        self.algo = c.algo.clone();
+        self.steps = c.steps.unwrap_or(self.steps);
+        self.seed = c.seed;
+        self.out = c.out.clone();
+    }
+
+    fn command(&self) -> TrainCommand {
+        TrainCommand {
+            preset: self.preset.clone(),
+            algo: self.algo.clone(),
+            steps: (self.steps > 0).then_some(self.steps),
+            seed: self.seed,
+            out: self.out.clone(),
+        }
+    }
+}
+
+fn form_ui(ui: &mut egui::Ui, f: &mut Form, v: &View) {
+    let presets = &v.session.scene.file.presets;
+    if !presets.contains_key(&f.preset)
+        && let Some((name, p)) = presets.iter().next()
+    {
+        f.preset = name.clone();
+        f.steps = p.steps;
+    }
+    egui::Grid::new("train-form").num_columns(2).show(ui, |ui| {
+        ui.label("preset");
+        egui::ComboBox::from_id_salt("preset")
+            .selected_text(&f.preset)
+            .show_ui(ui, |ui| {
+                for (name, p) in presets {
+                    if ui.selectable_label(*name == f.preset, name).clicked() {
+                        f.preset = name.clone();
+                        f.steps = p.steps;
+                    }
+                }
+            });
+        ui.end_row();
+        ui.label("algorithm");
+        ui.horizontal(|ui| {
+            ui.radio_value(&mut f.algo, "td3".to_owned(), "TD3");
+            ui.radio_value(&mut f.algo, "ddpg".to_owned(), "DDPG");
+        });
+        ui.end_row();
+        ui.label("steps");
+        ui.add(
+            egui::DragValue::new(&mut f.steps)
+                .range(1..=1_000_000)
+                .speed(10),
+        );
+        ui.end_row();
+        ui.label("seed");
+        ui.add(egui::DragValue::new(&mut f.seed));
+        ui.end_row();
+        ui.label("policy directory");
+        ui.text_edit_singleline(&mut f.out);
+        ui.end_row();
+    });
+}
+
+/// Draws the panel.
+pub fn ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs, out: &mut Vec<UiCommand>) {
+    ui.heading("Training");
+    form_ui(ui, f, v);
+    let training = jobs.running() == Some(JobKind::Train);
+    ui.horizontal(|ui| {
+        if ui
+            .add_enabled(!training, egui::Button::new("Start"))
+            .clicked()
+        {
+            out.push(UiCommand::Train(f.command()));
+        }
+        if ui
+            .add_enabled(!training, egui::Button::new("Resume"))
+            .on_hover_text("continue the stopped run in the policy directory")
+            .clicked()
+        {
+            out.push(UiCommand::ResumeTrain(f.command()));
+        }
+        let paused = jobs.paused();
+        if ui
+            .add_enabled(
+                training,
+                egui::Button::new(if paused { "Continue" } else { "Pause" }),
+            )
+            .clicked()
+        {
+            out.push(UiCommand::PauseJob(!paused));
+        }
+        if ui
+            .add_enabled(training, egui::Button::new("Stop"))
+            .on_hover_text("save a checkpoint that Resume continues")
+            .clicked()
+        {
+            out.push(UiCommand::StopJob);
+        }
+        let mut watch = jobs.watch.load(Ordering::Relaxed);
+        if ui.checkbox(&mut watch, "watch (real speed)").changed() {
+            out.push(UiCommand::WatchTraining(watch));
+        }
+    });
+    let feed = read(&jobs.train);
+    if feed.title.is_empty() {
+        ui.label("Start trains a policy here as `stackplay train` does; the policy directory is written when it ends.");
+        return;
+    }
+    ui.label(&feed.title);
+    let frac = if feed.total > 0 {
+        feed.steps_done as f32 / feed.total as f32
+    } else {
+        0.0
+    };
+    let left = feed
+        .seconds_left()
+        .filter(|_| training)
+        .map_or_else(String::new, |s| format!(", {s:.0} s left"));
+    ui.add(egui::ProgressBar::new(frac).text(format!(
+        "{}/{} steps, {:.0} updates/s{left}",
+        feed.steps_done,
+        feed.total,
+        feed.updates_per_second()
+    )));
+    ui.horizontal(|ui| {
+        ui.selectable_value(&mut f.losses, false, "Reward");
+        ui.selectable_value(&mut f.losses, true, "Losses");
+    });
+    if f.losses {
+        Plot::new("train-losses")
+            .height(300.0)
+            .legend(Legend::default())
+            .x_axis_label("timestep")
+            .y_axis_label("loss")
+            .show(ui, |p| {
+                p.line(
+                    Line::new("critic", PlotPoints::from(feed.critic_loss.clone()))
+                        .color(TRAIN_LINE)
+                        .width(2.0),
+                );
+                p.line(
+                    Line::new("actor", PlotPoints::from(feed.actor_loss.clone()))
+                        .color(plots::colour(0))
+                        .width(2.0),
+                );
+            });
+    } else {
+        plots::reward_plot(
+            ui,
+            "train-reward",
+            &feed.episodes,
+            TRAIN_LINE,
+            "timestep",
+            300.0,
+        );
+    }
+}
