@@ -134,6 +134,7 @@ fn setup_view(
     commands.spawn((
         bevy_egui::PrimaryEguiContext,
         Camera2d,
+        bevy::render::view::Msaa::Off,
         bevy::camera::visibility::RenderLayers::none(),
         Camera {
             order: 1,

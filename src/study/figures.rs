@@ -355,14 +355,9 @@ pub(crate) fn pairs(rs: &[ExperimentResult]) -> Vec<Vec<&ExperimentResult>> {
     groups
 }
 
-fn accuracy_bars(
-    a: &Area,
-    rs: &[ExperimentResult],
-    summaries: &std::collections::BTreeMap<String, super::summary::ExperimentSummary>,
-    name: &str,
-) -> Drawn {
-    let groups = pairs(rs);
-    let labels: Vec<String> = groups
+/// Each group's experiment names, `A | E`.
+pub(crate) fn pair_labels(groups: &[Vec<&ExperimentResult>]) -> Vec<String> {
+    groups
         .iter()
         .map(|g| {
             g.iter()
@@ -370,7 +365,17 @@ fn accuracy_bars(
                 .collect::<Vec<_>>()
                 .join(" | ")
         })
-        .collect();
+        .collect()
+}
+
+fn accuracy_bars(
+    a: &Area,
+    rs: &[ExperimentResult],
+    summaries: &std::collections::BTreeMap<String, super::summary::ExperimentSummary>,
+    name: &str,
+) -> Drawn {
+    let groups = pairs(rs);
+    let labels = pair_labels(&groups);
     let mut chart = ChartBuilder::on(a)
         .caption(format!("novelty accuracy, {name}"), ("sans-serif", 18))
         .margin(10)

@@ -273,16 +273,18 @@ fn candidates_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
 /// D of every repetition per candidate, with T marked; where D is infinite or undefined
 /// (the outlier ratio is infinite) a triangle at the top stands for it.
 fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    // D spans many orders of magnitude: the axis is log10 D, its labels D itself
+    let log = |d: f64| d.max(1e-3).log10();
     let names = feed.objects.clone();
     let finite = x
         .done
         .iter()
         .flat_map(|r| &r.verdicts)
         .map(|v| v.dissimilarity);
-    let top = finite
+    let top = log(finite
         .filter(|d| d.is_finite())
-        .fold(2.0 * x.threshold, f64::max)
-        * 1.1;
+        .fold(10.0 * x.threshold, f64::max))
+        + 0.5;
     let spread = |k: usize| {
         if x.reps > 1 {
             0.3 * (k as f64 / (x.reps - 1) as f64 - 0.5)
@@ -293,16 +295,9 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
     Plot::new(format!("strip-{}", x.name))
         .height(180.0)
         .legend(Legend::default())
-        .include_y(0.0)
-        .y_axis_label("D")
-        .x_axis_formatter(move |m, _| {
-            let i = m.value.round();
-            if (m.value - i).abs() < 1e-6 && i >= 0.0 {
-                names.get(i as usize).cloned().unwrap_or_default()
-            } else {
-                String::new()
-            }
-        })
+        .y_axis_label("D (log scale)")
+        .y_axis_formatter(|m, _| format!("{:.0e}", 10f64.powf(m.value)))
+        .x_axis_formatter(plots::categories(names))
         .show(ui, |p| {
             for (o, name) in feed.objects.iter().enumerate() {
                 let ds: Vec<(usize, f64)> = x
@@ -310,11 +305,11 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
                     .iter()
                     .filter_map(|r| r.verdicts.get(o).map(|v| (r.rep, v.dissimilarity)))
                     .collect();
-                let at = |k: usize, d: f64| [o as f64 + spread(k), d];
+                let at = |k: usize, y: f64| [o as f64 + spread(k), y];
                 let pts: Vec<[f64; 2]> = ds
                     .iter()
                     .filter(|(_, d)| d.is_finite())
-                    .map(|&(k, d)| at(k, d))
+                    .map(|&(k, d)| at(k, log(d)))
                     .collect();
                 let inf: Vec<[f64; 2]> = ds
                     .iter()
@@ -335,7 +330,7 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
                 );
             }
             p.hline(
-                HLine::new(format!("T = {}", x.threshold), x.threshold)
+                HLine::new(format!("T = {}", x.threshold), log(x.threshold))
                     .color(THRESHOLD_LINE)
                     .width(3.0),
             );
@@ -472,15 +467,7 @@ fn suite_bars(ui: &mut egui::Ui, feed: &NoveltyFeed) {
         .filter_map(|x| x.result.clone())
         .collect();
     let groups = crate::study::figures::pairs(&results);
-    let labels: Vec<String> = groups
-        .iter()
-        .map(|g| {
-            g.iter()
-                .map(|r| r.name.as_str())
-                .collect::<Vec<_>>()
-                .join("|")
-        })
-        .collect();
+    let labels = crate::study::figures::pair_labels(&groups);
     let mut bars = [Vec::new(), Vec::new()];
     let mut whiskers = Vec::new();
     for (g, group) in groups.iter().enumerate() {
@@ -498,14 +485,7 @@ fn suite_bars(ui: &mut egui::Ui, feed: &NoveltyFeed) {
         .include_y(0.0)
         .include_y(1.05)
         .y_axis_label("mean accuracy")
-        .x_axis_formatter(move |m, _| {
-            let i = m.value.round();
-            if (m.value - i).abs() < 1e-6 && i >= 0.0 {
-                labels.get(i as usize).cloned().unwrap_or_default()
-            } else {
-                String::new()
-            }
-        })
+        .x_axis_formatter(plots::categories(labels))
         .show(ui, |p| {
             let [all, no] = bars;
             p.bar_chart(BarChart::new("with VoxML features", all).color(plots::colour(0)));

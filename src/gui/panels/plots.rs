@@ -70,6 +70,20 @@ pub fn reward_plot(
         });
 }
 
+/// An x axis of categories: `names[i]` at x = i, nothing between.
+pub fn categories(
+    names: Vec<String>,
+) -> impl Fn(egui_plot::GridMark, &std::ops::RangeInclusive<f64>) -> String {
+    move |m, _| {
+        let i = m.value.round();
+        if (m.value - i).abs() < 1e-6 && i >= 0.0 {
+            names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    }
+}
+
 /// White to blue by `v` in [0, 1].
 fn shade(v: f64) -> egui::Color32 {
     let t = if v.is_finite() {
