@@ -409,3 +409,52 @@ fn the_recording_does_not_depend_on_the_thread_count() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The window's recording toggle: jobs started while it is on go to its file, with the
+/// same entity tree as `stackplay train --rerun`; jobs after it is turned off do not.
+#[cfg(feature = "gui")]
+#[test]
+fn the_window_records_the_jobs_it_runs_while_the_toggle_is_on() {
+    let dir = tmp("gui");
+    let script = dir.join("script.ron");
+    std::fs::write(
+        &script,
+        r#"[
+            Record("jobs.rrd"),
+            Train(preset: "accurate", steps: 200, seed: 0, out: "pol"),
+            WaitJob,
+            Record(None),
+            Train(preset: "accurate", steps: 50, seed: 1, out: "pol2"),
+            WaitJob,
+            Quit,
+        ]"#,
+    )
+    .expect("script");
+    let o = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1280x800x24"])
+        .arg(env!("CARGO_BIN_EXE_stackplay"))
+        .args(["gui", "--script", s(&script)])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("xvfb-run (apt-get install xvfb mesa-vulkan-drivers libvulkan1)");
+    assert!(
+        o.status.success(),
+        "the window failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        dir.join("pol2/policy.json").exists(),
+        "the second training ran"
+    );
+    let rec = Loaded::read(&dir.join("jobs.rrd"));
+    rec.assert_has(&WORLD);
+    rec.assert_has(&["attempts", "training/reward", "training/critic_loss"]);
+    rec.assert_timelines(&["sim_time", "attempt", "episode", "train_step"]);
+    assert_eq!(
+        rec.rows("training/reward"),
+        200,
+        "the first training's steps, none of the second's"
+    );
+    rec.assert_blueprint();
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -5,6 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+mod common;
+use common::{ok, s};
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("stackplay-win-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -255,18 +258,6 @@ fn line_pixels(png: &Path, rgb: [u8; 3]) -> usize {
     .0
 }
 
-fn stackplay_ok(args: &[&std::ffi::OsStr]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_stackplay"))
-        .args(args)
-        .output()
-        .expect("stackplay");
-    assert!(
-        o.status.success(),
-        "stackplay {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
 /// Every file of directory `a` has the same bytes in `b`, and `b` has no others.
 fn same_files(a: &Path, b: &Path) {
     let names = |d: &Path| {
@@ -332,19 +323,19 @@ fn the_panels_train_and_evaluate_leaving_the_bytes_the_cli_leaves() {
     );
     let scene = dir.join("marker.ron");
     let cli_policy = dir.join("cli-policy");
-    stackplay_ok(&[
-        "train".as_ref(),
-        "--scene".as_ref(),
-        scene.as_os_str(),
-        "--preset".as_ref(),
-        "accurate".as_ref(),
-        "--steps".as_ref(),
-        "300".as_ref(),
-        "--seed".as_ref(),
-        "0".as_ref(),
-        "--quiet".as_ref(),
-        "--out".as_ref(),
-        cli_policy.as_os_str(),
+    ok(&[
+        "train",
+        "--scene",
+        s(&scene),
+        "--preset",
+        "accurate",
+        "--steps",
+        "300",
+        "--seed",
+        "0",
+        "--quiet",
+        "--out",
+        s(&cli_policy),
     ]);
     let weights = |d: &Path| std::fs::read(d.join("weights.safetensors")).expect("weights");
     assert!(
@@ -353,19 +344,19 @@ fn the_panels_train_and_evaluate_leaving_the_bytes_the_cli_leaves() {
     );
     let policy = dir.join("policy");
     let cli_eval = dir.join("cli-eval");
-    stackplay_ok(&[
-        "eval".as_ref(),
-        "--scene".as_ref(),
-        scene.as_os_str(),
-        "--policy".as_ref(),
-        policy.as_os_str(),
-        "--objects".as_ref(),
-        "cube,sphere".as_ref(),
-        "--steps".as_ref(),
-        "100".as_ref(),
-        "--quiet".as_ref(),
-        "--out".as_ref(),
-        cli_eval.as_os_str(),
+    ok(&[
+        "eval",
+        "--scene",
+        s(&scene),
+        "--policy",
+        s(&policy),
+        "--objects",
+        "cube,sphere",
+        "--steps",
+        "100",
+        "--quiet",
+        "--out",
+        s(&cli_eval),
     ]);
     same_files(&dir.join("eval"), &cli_eval);
     let ds = stackplay::dataset::Dataset::load(&dir.join("eval")).expect("dataset");
@@ -449,17 +440,17 @@ fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
     }
     let cli = dir.join("cli-novelty");
     let dataset = dir.join("voxsim");
-    stackplay_ok(&[
-        "novelty".as_ref(),
-        "--dataset".as_ref(),
-        dataset.as_os_str(),
-        "--known".as_ref(),
-        "cube,sphere".as_ref(),
-        "--reps".as_ref(),
-        "1".as_ref(),
-        "--quiet".as_ref(),
-        "--out".as_ref(),
-        cli.as_os_str(),
+    ok(&[
+        "novelty",
+        "--dataset",
+        s(&dataset),
+        "--known",
+        "cube,sphere",
+        "--reps",
+        "1",
+        "--quiet",
+        "--out",
+        s(&cli),
     ]);
     assert_eq!(
         r["candidates"],
