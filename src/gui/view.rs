@@ -56,6 +56,19 @@ fn material_of(def: &ObjectDef) -> StandardMaterial {
     }
 }
 
+/// The ground's material: a flat colour (see `ground.wgsl`).
+#[derive(Asset, TypePath, bevy::render::render_resource::AsBindGroup, Debug, Clone)]
+pub struct GroundMaterial {
+    #[uniform(0)]
+    colour: LinearRgba,
+}
+
+impl Material for GroundMaterial {
+    fn fragment_shader() -> bevy::shader::ShaderRef {
+        "embedded://stackplay/gui/ground.wgsl".into()
+    }
+}
+
 /// Gives the sim's bodies their meshes when they appear (a new theme each episode).
 #[allow(clippy::type_complexity)]
 fn attach_meshes(
@@ -63,6 +76,7 @@ fn attach_meshes(
     settings: Res<SimSettings>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut materials: ResMut<Assets<StandardMaterial>>,
+    mut grounds: ResMut<Assets<GroundMaterial>>,
     added: Query<
         (Entity, Has<Theme>, Has<Destination>, Has<Ground>),
         Or<(Added<Theme>, Added<Destination>, Added<Ground>)>,
@@ -77,14 +91,13 @@ fn attach_meshes(
                 material_of(&settings.destination),
             )
         } else if ground {
-            (
-                Cuboid::new(10.0, 1.0, 10.0).into(),
-                StandardMaterial {
-                    base_color: Color::srgb(0.55, 0.57, 0.55),
-                    perceptual_roughness: 0.9,
-                    ..default()
-                },
-            )
+            commands.entity(e).insert((
+                Mesh3d(meshes.add(Cuboid::new(10.0, 1.0, 10.0))),
+                MeshMaterial3d(grounds.add(GroundMaterial {
+                    colour: LinearRgba::from(Color::srgb(0.86, 0.89, 0.87)),
+                })),
+            ));
+            continue;
         } else {
             continue;
         };
@@ -341,7 +354,9 @@ fn show_training_world(
 
 impl Plugin for ViewPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Orbit>()
+        bevy::asset::embedded_asset!(app, "ground.wgsl");
+        app.add_plugins(MaterialPlugin::<GroundMaterial>::default())
+            .init_resource::<Orbit>()
             .init_resource::<SceneRect>()
             .init_resource::<Press>()
             .add_systems(Startup, setup_view)

@@ -113,11 +113,30 @@ struct Running {
     handle: JoinHandle<JobEnd>,
 }
 
+/// Threads a job may use: all cores but one, which stays with the window.
+pub fn worker_threads() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |n| n.get().saturating_sub(1))
+        .max(1)
+}
+
+/// Puts the calling thread in the idle scheduling class (Linux's SCHED_IDLE): it runs only
+/// when the window's threads leave a core free, so frames come first and a job takes the
+/// time they leave. Where that is refused, the job runs as it is.
+fn lower_priority() {
+    // SAFETY: sched_setscheduler reads the one sched_param passed; pid 0 is this thread.
+    #[cfg(target_os = "linux")]
+    unsafe {
+        let param = libc::sched_param { sched_priority: 0 };
+        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
+    }
+}
+
 /// A feed: what a worker reports and the panels draw.
 pub type Feed<T> = Arc<Mutex<T>>;
 
 /// Reads a feed; a worker that panicked while holding it leaves its data readable.
-pub fn read<T>(feed: &Feed<T>) -> MutexGuard<'_, T> {
+pub fn read<T>(feed: &Mutex<T>) -> MutexGuard<'_, T> {
     feed.lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
@@ -171,9 +190,26 @@ impl Jobs {
         }
         let control = Control::default();
         let worker = control.clone();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(worker_threads())
+            .thread_name(move |i| format!("stackplay {} {i}", kind.noun()))
+            .spawn_handler(|t| {
+                std::thread::Builder::new()
+                    .name(t.name().unwrap_or("stackplay job").to_owned())
+                    .spawn(move || {
+                        lower_priority();
+                        t.run();
+                    })?;
+                Ok(())
+            })
+            .build()
+            .map_err(|e| format!("cannot start the job's threads: {e}"))?;
         let handle = std::thread::Builder::new()
             .name(format!("stackplay {}", kind.noun()))
-            .spawn(move || work(&worker))
+            .spawn(move || {
+                lower_priority();
+                pool.install(|| work(&worker))
+            })
             .map_err(|e| format!("cannot start a worker thread: {e}"))?;
         self.running = Some(Running {
             kind,

@@ -125,10 +125,7 @@ fn specs(cmd: &NoveltyCommand) -> Result<Vec<ExperimentSpec>, String> {
     base.protocol = protocol;
     base.seed = cmd.seed;
     base.epochs = cmd.epochs;
-    // one core stays with the window
-    base.threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get().saturating_sub(1))
-        .max(1);
+    base.threads = super::worker_threads();
     base.keep_embeddings = true;
     match &cmd.suite {
         Some(name) => Ok(Suite::named(name).map_err(|e| e.to_string())?.specs(&base)),

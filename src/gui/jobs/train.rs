@@ -61,10 +61,43 @@ impl TrainFeed {
     }
 }
 
+/// Steps not yet handed to the feed.
+#[derive(Default)]
+struct Pending {
+    steps_done: u64,
+    total: u64,
+    episodes: Vec<[f64; 2]>,
+    critic_loss: Vec<[f64; 2]>,
+    actor_loss: Vec<[f64; 2]>,
+    updates: u64,
+    flushed: Option<Instant>,
+}
+
+/// How often the worker hands what it has to the panels: the feed's lock is taken about
+/// 20 times a second, not at every step, so the frames seldom wait for a worker that the
+/// scheduler has put behind them.
+const FLUSH_EVERY: Duration = Duration::from_millis(50);
+
 /// Takes each training step into the feed; holds the worker while paused.
 struct TrainObserver {
     feed: Feed<TrainFeed>,
+    pending: std::sync::Mutex<Pending>,
     control: Control,
+}
+
+impl TrainObserver {
+    /// Hands the pending steps to the feed.
+    fn flush(&self) {
+        let mut p = super::read(&self.pending);
+        let mut f = super::read(&self.feed);
+        f.steps_done = p.steps_done.max(f.steps_done);
+        f.total = p.total.max(f.total);
+        f.episodes.append(&mut p.episodes);
+        f.critic_loss.append(&mut p.critic_loss);
+        f.actor_loss.append(&mut p.actor_loss);
+        f.updates += std::mem::take(&mut p.updates);
+        p.flushed = Some(Instant::now());
+    }
 }
 
 impl Observer for TrainObserver {
@@ -72,21 +105,25 @@ impl Observer for TrainObserver {
         let Report::TrainStep { info, total } = report else {
             return;
         };
-        {
-            let mut f = super::read(&self.feed);
-            f.steps_done = info.step;
-            f.total = *total;
+        let due = {
+            let mut p = super::read(&self.pending);
+            p.steps_done = info.step;
+            p.total = *total;
             let x = info.step as f64;
             if let Some(r) = info.episode_return {
-                f.episodes.push([x, f64::from(r / REWARD_SCALE)]);
+                p.episodes.push([x, f64::from(r / REWARD_SCALE)]);
             }
             if let Some(u) = &info.update {
-                f.updates += 1;
-                f.critic_loss.push([x, f64::from(u.critic_loss)]);
+                p.updates += 1;
+                p.critic_loss.push([x, f64::from(u.critic_loss)]);
                 if let Some(a) = u.actor_loss {
-                    f.actor_loss.push([x, f64::from(a)]);
+                    p.actor_loss.push([x, f64::from(a)]);
                 }
             }
+            info.step == *total || p.flushed.is_none_or(|t| t.elapsed() >= FLUSH_EVERY)
+        };
+        if due || self.control.pause.load(Ordering::Relaxed) {
+            self.flush();
         }
         self.control.wait_while_paused();
     }
@@ -96,8 +133,8 @@ impl Observer for TrainObserver {
     }
 }
 
-/// Joins the training world: copies its theme's pose into the feed after every physics
-/// step, and with `watch` on sleeps each step's simulated time, so training runs at real
+/// Joins the training world: hands its theme's pose to the feed (about 60 times a second),
+/// and with `watch` on sleeps each physics step's simulated time, so training runs at real
 /// speed. Neither changes what is learned.
 struct LiveHook {
     feed: Feed<TrainFeed>,
@@ -108,6 +145,7 @@ struct LiveHook {
 struct Live {
     feed: Feed<TrainFeed>,
     watch: Arc<AtomicBool>,
+    shown: Option<Instant>,
 }
 
 impl EnvHook for LiveHook {
@@ -115,21 +153,33 @@ impl EnvHook for LiveHook {
         app.insert_resource(Live {
             feed: self.feed.clone(),
             watch: self.watch.clone(),
+            shown: None,
         })
         .add_systems(SimStep, copy_pose.in_set(CycleSet::Observe));
     }
 }
 
 fn copy_pose(
-    live: Res<Live>,
+    mut live: ResMut<Live>,
     clock: Res<SimClock>,
     settings: Res<crate::sim::SimSettings>,
     theme: Query<&Transform, With<Theme>>,
 ) {
-    if let Ok(pose) = theme.single() {
-        super::read(&live.feed).live = Some((settings.theme.clone(), *pose));
+    let watch = live.watch.load(Ordering::Relaxed);
+    let due = watch
+        || live
+            .shown
+            .is_none_or(|t| t.elapsed() >= Duration::from_millis(16));
+    if due && let Ok(pose) = theme.single() {
+        let mut f = super::read(&live.feed);
+        match &mut f.live {
+            Some((_, p)) => *p = *pose,
+            None => f.live = Some((settings.theme.clone(), *pose)),
+        }
+        drop(f);
+        live.shown = Some(Instant::now());
     }
-    if live.watch.load(Ordering::Relaxed) {
+    if watch {
         std::thread::sleep(Duration::from_secs_f32(clock.dt));
     }
 }
@@ -187,6 +237,7 @@ pub fn start(
             }));
         let observer = TrainObserver {
             feed: Arc::clone(&feed),
+            pending: std::sync::Mutex::default(),
             control: control.clone(),
         };
         let curves = recorder.as_ref().map(|r| r.training(REWARD_SCALE));
@@ -202,7 +253,9 @@ pub fn start(
             resume,
             hooks: &hooks,
         };
-        let end = match train_preset(job, &observers) {
+        let outcome = train_preset(job, &observers);
+        observer.flush();
+        let end = match outcome {
             Ok(TrainOutcome::Finished(meta)) => JobEnd::finished(format!(
                 "trained `{}` for {} steps ({} episodes); saved to {}",
                 plan.preset,
