@@ -10,7 +10,7 @@ pub mod session;
 pub mod view;
 
 use std::collections::VecDeque;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use bevy::ecs::message::{MessageCursor, Messages};
 use bevy::prelude::*;
@@ -157,7 +157,8 @@ enum Wait {
         before: usize,
         frames: u32,
     },
-    File(PathBuf),
+    /// A file written after the command (its modification time, if it was there before).
+    File(PathBuf, Option<std::time::SystemTime>),
     /// The running job has ended.
     Job,
 }
@@ -167,6 +168,10 @@ enum Wait {
 struct Script {
     queue: VecDeque<UiCommand>,
     wait: Option<Wait>,
+}
+
+fn modified(p: &Path) -> Option<std::time::SystemTime> {
+    std::fs::metadata(p).and_then(|m| m.modified()).ok()
 }
 
 fn run_script(
@@ -185,7 +190,7 @@ fn run_script(
                 session.attempts.len() > *before
                     || (*frames > 2 && session.aim.is_none() && session.in_flight.is_none())
             }
-            Wait::File(p) => p.exists(),
+            Wait::File(p, before) => modified(p).is_some_and(|t| Some(t) != *before),
             Wait::Job => jobs.running().is_none(),
         };
         if !done {
@@ -201,7 +206,7 @@ fn run_script(
             before: session.attempts.len(),
             frames: 0,
         },
-        UiCommand::Screenshot(p) => Wait::File(PathBuf::from(p)),
+        UiCommand::Screenshot(p) => Wait::File(PathBuf::from(p), modified(Path::new(p))),
         UiCommand::WaitFrames(n) => Wait::Frames((*n).max(1)),
         UiCommand::WaitJob | UiCommand::StopJob => Wait::Job,
         _ => Wait::Frames(1),
