@@ -274,19 +274,19 @@ fn has_display() -> bool {
     std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty())
 }
 
+/// What a panic said (its message, when it was a string).
+pub fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+        .unwrap_or_default()
+}
+
 /// Turns a failure to open the window or find a GPU adapter into one line and exit status 2.
 fn install_window_panic_hook() {
     std::panic::set_hook(Box::new(|info| {
-        let msg = info
-            .payload()
-            .downcast_ref::<String>()
-            .cloned()
-            .or_else(|| {
-                info.payload()
-                    .downcast_ref::<&str>()
-                    .map(|s| (*s).to_owned())
-            })
-            .unwrap_or_default();
+        let msg = panic_text(info.payload());
         let first = msg.lines().next().unwrap_or("unknown failure");
         let window_trouble = [
             "GPU", "adapter", "display", "Display", "winit", "Vulkan", "surface",

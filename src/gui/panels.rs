@@ -343,9 +343,6 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
     if ui.button("Reset camera (R)").clicked() {
         out.push(UiCommand::ResetCamera);
     }
-    if let Some(h) = &v.session.hint {
-        ui.colored_label(egui::Color32::from_rgb(255, 200, 80), h);
-    }
 }
 
 /// A path field with a button; the path when the button is pressed on a non-empty field.

@@ -56,7 +56,7 @@ fn material_of(def: &ObjectDef) -> StandardMaterial {
     }
 }
 
-/// The ground's material: a flat colour (see `ground.wgsl`).
+/// The ground's material: a flat colour darkened by the sun's shadow (see `ground.wgsl`).
 #[derive(Asset, TypePath, bevy::render::render_resource::AsBindGroup, Debug, Clone)]
 pub struct GroundMaterial {
     #[uniform(0)]

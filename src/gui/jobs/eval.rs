@@ -5,10 +5,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
-use crate::agents::stacking::{EvalJob, ScenePolicy, evaluate};
+use crate::agents::stacking::{EvalJob, ScenePolicy, StackingError, evaluate};
 use crate::dataset::record::EpisodeRecord;
+use crate::env::EnvError;
 use crate::gui::command::EvalCommand;
-use crate::observe::{Observer, Observers, Report};
+use crate::observe::{Observer, Report};
 use crate::recording::Context;
 use crate::scene::Scene;
 
@@ -104,28 +105,24 @@ pub fn start(jobs: &mut Jobs, scene: &Scene, cmd: &EvalCommand) -> Result<(), St
             hooks: &hooks,
         };
         let out = PathBuf::from(&cmd.out);
-        let result = evaluate(job, &Observers(vec![&observer]))
-            .map_err(|e| e.to_string())
-            .and_then(|ds| {
-                ds.write(&out).map_err(|e| e.to_string())?;
-                if let Some(r) = &recorder {
-                    r.log_dataset(&ds);
-                }
-                Ok(ds)
-            });
-        match result {
-            Ok(ds) => {
-                super::read(&feed).written = Some(out.clone());
-                JobEnd::finished(format!(
-                    "evaluated {} objects; dataset written to {}",
-                    ds.objects.len(),
-                    out.display()
-                ))
+        let ds = match evaluate(job, &observer) {
+            Ok(ds) => ds,
+            Err(StackingError::Env(EnvError::Stopped)) => {
+                return JobEnd::stopped("evaluation stopped; nothing written".to_owned());
             }
-            Err(_) if control.stop.is_raised() => {
-                JobEnd::stopped("evaluation stopped; nothing written".to_owned())
-            }
-            Err(e) => JobEnd::failed(format!("evaluation failed: {e}")),
+            Err(e) => return JobEnd::failed(format!("evaluation failed: {e}")),
+        };
+        if let Err(e) = ds.write(&out) {
+            return JobEnd::failed(format!("evaluation failed: {e}"));
         }
+        if let Some(r) = &recorder {
+            r.log_dataset(&ds);
+        }
+        super::read(&feed).written = Some(out.clone());
+        JobEnd::finished(format!(
+            "evaluated {} objects; dataset written to {}",
+            ds.objects.len(),
+            out.display()
+        ))
     })
 }

@@ -90,7 +90,7 @@ pub struct JobRecord {
     pub message: String,
 }
 
-/// What a worker and the frame thread share: stop, pause, and whether training is watched.
+/// What a worker and the frame thread share: the stop request and the pause.
 #[derive(Debug, Clone, Default)]
 pub struct Control {
     pub stop: StopSignal,
@@ -242,11 +242,7 @@ impl Jobs {
         let r = self.running.take()?;
         let seconds = r.started.elapsed().as_secs_f64();
         let end = r.handle.join().unwrap_or_else(|panic| {
-            let what = panic
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
-                .unwrap_or_default();
+            let what = crate::gui::panic_text(panic.as_ref());
             JobEnd::failed(format!("the {} failed: {what}", r.kind.noun()))
         });
         let record = JobRecord {

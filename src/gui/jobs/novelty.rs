@@ -11,7 +11,8 @@ use crate::dataset::Dataset;
 use crate::gui::command::NoveltyCommand;
 use crate::novelty::encode::FeatureSet;
 use crate::novelty::experiment::{
-    ExperimentResult, ExperimentSpec, Protocol, RepVerdict, run_experiments, write_all_outputs,
+    ExperimentResult, ExperimentSpec, NoveltyError, Protocol, RepVerdict, run_experiments,
+    write_all_outputs,
 };
 use crate::novelty::suite::Suite;
 use crate::observe::{Observer, Observers, Report};
@@ -22,7 +23,6 @@ pub struct LiveRep {
     pub rep: usize,
     /// Per object, in dataset order.
     pub verdicts: Vec<RepVerdict>,
-    pub dev_accuracy: f64,
     /// Dev-test confusion (rows: true class, columns: predicted).
     pub confusion: Vec<Vec<usize>>,
 }
@@ -99,7 +99,6 @@ impl Observer for NoveltyObserver {
                     x.done.push(LiveRep {
                         rep: r.rep,
                         verdicts: r.verdicts.clone(),
-                        dev_accuracy: r.dev_accuracy,
                         confusion: r.confusion.to_vec(),
                     });
                     x.scatter = scatter;
@@ -206,27 +205,25 @@ pub fn start(jobs: &mut Jobs, cmd: &NoveltyCommand) -> Result<(), String> {
             }
         });
         let out = cmd.out.as_ref().map(PathBuf::from);
-        let written = results.map_err(|e| e.to_string()).and_then(|rs| {
+        let written = results.and_then(|rs| {
             if let Some(dir) = &out {
-                write_all_outputs(&rs, dir).map_err(|e| e.to_string())?;
+                write_all_outputs(&rs, dir)?;
             }
             Ok(rs)
         });
-        match written {
-            Ok(rs) => {
-                super::read(&feed).written = out.clone();
-                let mean: Vec<String> = rs
-                    .iter()
-                    .map(|r| format!("{} {:.2}", r.name, r.mean_accuracy))
-                    .collect();
-                let place =
-                    out.map_or_else(String::new, |d| format!("; written to {}", d.display()));
-                JobEnd::finished(format!("novelty: mean accuracy {}{place}", mean.join(", ")))
+        let rs = match written {
+            Ok(rs) => rs,
+            Err(NoveltyError::Stopped) => {
+                return JobEnd::stopped("novelty run stopped; nothing written".to_owned());
             }
-            Err(_) if control.stop.is_raised() => {
-                JobEnd::stopped("novelty run stopped; nothing written".to_owned())
-            }
-            Err(e) => JobEnd::failed(format!("novelty run failed: {e}")),
-        }
+            Err(e) => return JobEnd::failed(format!("novelty run failed: {e}")),
+        };
+        super::read(&feed).written = out.clone();
+        let mean: Vec<String> = rs
+            .iter()
+            .map(|r| format!("{} {:.2}", r.name, r.mean_accuracy))
+            .collect();
+        let place = out.map_or_else(String::new, |d| format!("; written to {}", d.display()));
+        JobEnd::finished(format!("novelty: mean accuracy {}{place}", mean.join(", ")))
     })
 }

@@ -14,12 +14,16 @@ use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::novelty::encode::FeatureSet;
 use crate::novelty::experiment::{DEFAULT_THRESHOLD, Truth};
 
+/// A dataset path and when its manifest was written.
+type DatasetKey = (String, Option<std::time::SystemTime>);
+
 /// The novelty form.
 #[derive(Debug, Clone)]
 pub struct Form {
     dataset: String,
-    /// The dataset's objects, read when the path changes (or why they could not be).
-    objects: Option<(String, Result<Vec<String>, String>)>,
+    /// The dataset's objects (or why they could not be read), read again when the path or
+    /// its manifest changes: a dataset written after its path was typed in shows up.
+    objects: Option<(DatasetKey, Result<Vec<String>, String>)>,
     known: Vec<String>,
     no_voxml: bool,
     reps: usize,
@@ -87,17 +91,21 @@ impl Form {
         }
     }
 
-    /// The dataset's object names, read again when the path changed.
+    /// The dataset's object names, read again when the path or its manifest changed.
     fn objects(&mut self) -> Result<Vec<String>, String> {
-        let stale = self
-            .objects
-            .as_ref()
-            .is_none_or(|(p, _)| *p != self.dataset);
+        let dir = std::path::Path::new(&self.dataset);
+        let key = (
+            self.dataset.clone(),
+            std::fs::metadata(dir.join(crate::dataset::MANIFEST_FILE))
+                .and_then(|m| m.modified())
+                .ok(),
+        );
+        let stale = self.objects.as_ref().is_none_or(|(k, _)| *k != key);
         if stale {
-            let names = crate::dataset::Dataset::load(std::path::Path::new(&self.dataset))
+            let names = crate::dataset::Dataset::load(dir)
                 .map(|ds| ds.objects.iter().map(|o| o.name.clone()).collect())
                 .map_err(|e| e.to_string());
-            self.objects = Some((self.dataset.clone(), names));
+            self.objects = Some((key, names));
         }
         self.objects
             .as_ref()
