@@ -10,8 +10,6 @@ use serde::Serialize;
 use super::environment::{Environment, StandInEnv};
 use super::error::AgentError;
 use super::replay::{Batch, ReplayBuffer};
-#[cfg(doc)]
-use super::td3::set_matmul_multithreaded;
 use super::td3::{Td3, Td3Config, train};
 
 /// Figures of `bench td3`.
@@ -23,8 +21,8 @@ pub struct BenchTd3 {
     pub train_2000_s: f64,
 }
 
-/// Measures [`BenchTd3`] with the paper's TD3 settings on [`StandInEnv`], with whatever
-/// matmul threading is in force (single-threaded unless [`set_matmul_multithreaded`] chose).
+/// Measures [`BenchTd3`] with the paper's TD3 settings on [`StandInEnv`], on the current
+/// rayon pool (its threads run the critics side by side).
 pub fn bench_td3() -> Result<BenchTd3, AgentError> {
     let cfg = Td3Config::td3();
     let mut env = StandInEnv::new();

@@ -378,7 +378,7 @@ pub fn load_trainer(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<Traine
             .enumerate()
             .map(|(i, s)| store.get(&format!("adam.{name}.v.{i}"), s))
             .collect::<Result<_, _>>()?;
-        Ok(Adam::restore(cfg, t, m, v))
+        Ok(Adam::restore(cfg.adam(), t, m, v))
     };
     let mut critics = Vec::new();
     let mut critic_targets = Vec::new();

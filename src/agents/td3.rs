@@ -1,26 +1,29 @@
 //! TD3 (Fujimoto et al. 2018) as Stable-Baselines3 implements it, and DDPG as its special
 //! case (one critic, policy delay 1, no target smoothing), on candle tensors.
 //!
-//! The networks are plain multilayer perceptrons; the matrix products run through candle's
-//! CPU matmul (gemm), while the backward pass is written out by hand: for these small
-//! 400-300 networks a general autograd graph costs more than the arithmetic, and the hand
-//! pass skips gradients nobody needs (the critic's weights during the actor update).
-//! Element-wise work (bias, ReLU, tanh, Adam, Polyak) runs on the tensors' buffers in place
-//! of chains of allocating tensor ops. Weights are drawn from a seeded ChaCha RNG with
-//! PyTorch's default `Linear` init, so the same seed gives the same networks bit for bit.
+//! The networks are plain multilayer perceptrons on the network core [`crate::nn`] (dense
+//! layers, Adam, torch's default `Linear` init), whose backward pass skips gradients nobody
+//! needs (the critic's weights during the actor update). Each product runs on one thread;
+//! the critics, which do not depend on each other, run side by side on the current rayon
+//! pool. Weights are drawn from a seeded ChaCha RNG, so the same seed gives the same
+//! networks bit for bit, on any number of threads.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
 
-use candle_core::{Device, Storage, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::environment::Environment;
 use super::error::AgentError;
 use super::replay::{Batch, ReplayBuffer};
+pub(crate) use crate::nn::Adam;
+use crate::nn::{
+    Activation, AdamConfig, Dense, Parallelism, act_grad, dense_backward, dense_forward,
+    torch_uniform,
+};
 
 /// Which member of the family: the two differ only in the defaults of [`Td3Config`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -138,6 +141,16 @@ impl Td3Config {
     /// RL-Zoo's training length for Pendulum-v1.
     pub const RL_ZOO_PENDULUM_STEPS: u64 = 20_000;
 
+    /// The optimiser's settings (actor and critics alike).
+    pub fn adam(&self) -> AdamConfig {
+        AdamConfig {
+            lr: self.learning_rate,
+            beta1: self.adam_beta1,
+            beta2: self.adam_beta2,
+            eps: self.adam_eps,
+        }
+    }
+
     /// Errors on values that cannot train (zero sizes, rates out of range).
     pub fn validate(&self) -> Result<(), AgentError> {
         let bad = |m: &str| Err(AgentError::Config(m.to_owned()));
@@ -178,31 +191,21 @@ impl Td3Config {
     }
 }
 
-/// Runs `f` on the contiguous f32 buffer of a CPU tensor, without copying.
-fn read<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Result<R, AgentError> {
-    let (storage, layout) = t.storage_and_layout();
-    match (&*storage, layout.contiguous_offsets()) {
-        (Storage::Cpu(cpu), Some((a, b))) => Ok(f(&cpu.as_slice::<f32>()?[a..b])),
-        _ => Err(candle_core::Error::Msg("expected a contiguous f32 CPU tensor".into()).into()),
-    }
-}
-
 /// A multilayer perceptron: ReLU between layers, identity or tanh at the output.
 ///
-/// Parameters live in host vectors (`w` row-major `[in, out]`, so `y = x w + b`); the weight
-/// matrices are mirrored as candle tensors for the matmuls, refreshed after each change.
+/// Parameters live in host vectors (`w` row-major `[in, out]`, so `y = x w + b`).
 #[derive(Debug, Clone)]
 pub(crate) struct Mlp {
     pub(crate) dims: Vec<usize>,
     /// `w0, b0, w1, b1, ...`
     pub(crate) params: Vec<Vec<f32>>,
-    weights: Vec<Tensor>,
     tanh_out: bool,
 }
 
 /// What a forward pass keeps for the backward pass: every layer's input, and the output.
 struct Cache {
-    inputs: Vec<Tensor>,
+    rows: usize,
+    inputs: Vec<Vec<f32>>,
     out: Vec<f32>,
 }
 
@@ -212,34 +215,39 @@ impl Mlp {
         let mut params = Vec::new();
         for l in dims.windows(2) {
             let (fan_in, fan_out) = (l[0], l[1]);
-            let bound = 1.0 / (fan_in as f32).sqrt();
-            let mut w: Vec<f32> = (0..fan_in * fan_out)
-                .map(|_| rng.random_range(-bound..bound))
-                .collect();
+            let mut w = Vec::new();
+            torch_uniform(rng, fan_in * fan_out, fan_in, &mut w);
             // Drawn in PyTorch's [out, in] order, stored transposed.
-            w = transpose(&w, fan_out, fan_in);
-            let b: Vec<f32> = (0..fan_out)
-                .map(|_| rng.random_range(-bound..bound))
-                .collect();
-            params.push(w);
+            params.push(transpose(&w, fan_out, fan_in));
+            let mut b = Vec::new();
+            torch_uniform(rng, fan_out, fan_in, &mut b);
             params.push(b);
         }
         Self::from_params(dims, params, tanh_out)
     }
 
+    /// A network from its parameters; errors when they do not match the layer sizes.
     pub(crate) fn from_params(
         dims: Vec<usize>,
         params: Vec<Vec<f32>>,
         tanh_out: bool,
     ) -> Result<Self, AgentError> {
-        let mut m = Self {
+        let shapes = Self::shapes(&dims);
+        let fits = params.len() == shapes.len()
+            && params
+                .iter()
+                .zip(&shapes)
+                .all(|(p, s)| p.len() == s.iter().product::<usize>());
+        if dims.len() < 2 || !fits {
+            return Err(AgentError::Config(format!(
+                "network parameters do not match the layer sizes {dims:?}"
+            )));
+        }
+        Ok(Self {
             dims,
             params,
-            weights: Vec::new(),
             tanh_out,
-        };
-        m.refresh()?;
-        Ok(m)
+        })
     }
 
     /// Shapes of the parameters, in `params` order.
@@ -249,118 +257,115 @@ impl Mlp {
             .collect()
     }
 
-    fn refresh(&mut self) -> Result<(), AgentError> {
-        self.weights.clear();
-        for (l, d) in self.dims.windows(2).enumerate() {
-            self.weights.push(Tensor::from_vec(
-                self.params[2 * l].clone(),
-                (d[0], d[1]),
-                &Device::Cpu,
-            )?);
+    /// Layer `l`.
+    fn layer(&self, l: usize) -> Dense<'_> {
+        Dense {
+            params: &self.params[2 * l],
+            w_off: 0,
+            bias: &self.params[2 * l + 1],
+            n_in: self.dims[l],
+            n_out: self.dims[l + 1],
         }
-        Ok(())
+    }
+
+    /// Layer `l`'s activation: ReLU, and at the output tanh or none.
+    fn activation(&self, l: usize) -> Option<Activation> {
+        if l + 2 < self.dims.len() {
+            Some(Activation::Relu)
+        } else if self.tanh_out {
+            Some(Activation::ExactTanh)
+        } else {
+            None
+        }
     }
 
     /// The output for one input row.
     pub(crate) fn act_one(&self, x: &[f32]) -> Result<Vec<f32>, AgentError> {
-        Ok(self.forward(x.to_vec(), 1)?.out)
+        if x.len() != self.dims[0] {
+            return Err(AgentError::Size {
+                what: "network input",
+                expected: self.dims[0],
+                found: x.len(),
+            });
+        }
+        Ok(self.forward(x.to_vec(), 1).out)
     }
 
-    /// Forward pass of a row-major `rows x in` input.
-    fn forward(&self, x: Vec<f32>, rows: usize) -> Result<Cache, AgentError> {
-        let _scope = MatmulScope::enter();
-        let n_layers = self.weights.len();
-        let mut h = Tensor::from_vec(x, (rows, self.dims[0]), &Device::Cpu)?;
+    /// Forward pass of a row-major `rows x in` input (its length checked by the caller).
+    fn forward(&self, x: Vec<f32>, rows: usize) -> Cache {
+        let n_layers = self.dims.len() - 1;
         let mut inputs = Vec::with_capacity(n_layers);
-        for (l, w) in self.weights.iter().enumerate() {
-            let z = h.matmul(w)?;
-            let bias = &self.params[2 * l + 1];
-            let last = l + 1 == n_layers;
-            let tanh = self.tanh_out;
-            let out = read(&z, |z| {
-                let mut out = Vec::with_capacity(z.len());
-                for row in z.chunks_exact(bias.len()) {
-                    let row = row.iter().zip(bias).map(|(v, b)| v + b);
-                    if !last {
-                        out.extend(row.map(|s| s.max(0.0)));
-                    } else if tanh {
-                        out.extend(row.map(f32::tanh));
-                    } else {
-                        out.extend(row);
-                    }
-                }
-                out
-            })?;
+        let mut h = x;
+        for l in 0..n_layers {
+            let mut y = vec![0.0; rows * self.dims[l + 1]];
+            dense_forward(
+                self.layer(l),
+                rows,
+                &h,
+                &mut y,
+                self.activation(l),
+                Parallelism::None,
+            );
             inputs.push(h);
-            if last {
-                return Ok(Cache { inputs, out });
-            }
-            h = Tensor::from_vec(out, (rows, self.dims[l + 1]), &Device::Cpu)?;
+            h = y;
         }
-        Ok(Cache {
+        Cache {
+            rows,
             inputs,
-            out: Vec::new(),
-        })
+            out: h,
+        }
     }
 
     /// Backward pass from `g`, the loss gradient at the last layer's pre-activation.
-    /// Returns the parameter gradients (when `params`) and the input gradient (when `input`).
+    /// Returns the parameter gradients (when `params`; else none) and the input gradient
+    /// (when `input`).
     fn backward(
         &self,
         cache: &Cache,
         mut g: Vec<f32>,
         params: bool,
         input: bool,
-    ) -> Result<(Vec<Tensor>, Option<Vec<f32>>), AgentError> {
-        let _scope = MatmulScope::enter();
-        let rows = cache.inputs[0].dims()[0];
-        let mut grads = vec![None; self.params.len()];
-        for l in (0..self.weights.len()).rev() {
-            let out = self.dims[l + 1];
-            if params {
-                let mut db = vec![0.0f32; out];
-                for row in g.chunks_exact(out) {
-                    for (d, v) in db.iter_mut().zip(row) {
-                        *d += v;
-                    }
-                }
-                grads[2 * l + 1] = Some(Tensor::from_vec(db, out, &Device::Cpu)?);
-            }
-            let gt = Tensor::from_vec(g, (rows, out), &Device::Cpu)?;
-            if params {
-                grads[2 * l] = Some(cache.inputs[l].t()?.matmul(&gt)?);
-            }
-            if l == 0 && !input {
-                break;
-            }
-            let gp = gt.matmul(&self.weights[l].t()?)?;
-            g = if l == 0 {
-                read(&gp, <[f32]>::to_vec)?
-            } else {
-                read(&gp, |gp| {
-                    read(&cache.inputs[l], |h| {
-                        gp.iter()
-                            .zip(h)
-                            .map(|(g, h)| if *h > 0.0 { *g } else { 0.0 })
-                            .collect()
-                    })
-                })??
-            };
+    ) -> (Vec<Vec<f32>>, Option<Vec<f32>>) {
+        let rows = cache.rows;
+        let mut grads: Vec<Vec<f32>> = if params {
+            self.params.iter().map(|p| vec![0.0; p.len()]).collect()
+        } else {
+            Vec::new()
+        };
+        for l in (0..self.dims.len() - 1).rev() {
+            let need_dx = l > 0 || input;
+            let mut dx = vec![0.0; if need_dx { rows * self.dims[l] } else { 0 }];
+            let layer_grads = grads.get_mut(2 * l..2 * l + 2).and_then(|wb| match wb {
+                [w, b] => Some((&mut w[..], &mut b[..])),
+                _ => None,
+            });
+            let dx_out = need_dx.then_some(&mut dx[..]);
+            let x = &cache.inputs[l];
+            dense_backward(
+                self.layer(l),
+                rows,
+                x,
+                &g,
+                layer_grads,
+                dx_out,
+                Parallelism::None,
+            );
             if l == 0 {
-                return Ok((grads.into_iter().flatten().collect(), Some(g)));
+                return (grads, input.then_some(dx));
             }
+            act_grad(&mut dx, x, Activation::Relu);
+            g = dx;
         }
-        Ok((grads.into_iter().flatten().collect(), None))
+        (grads, None)
     }
 
     /// Polyak step towards `online`: `self = (1 - tau) self + tau online`.
-    fn polyak(&mut self, online: &Mlp, tau: f32) -> Result<(), AgentError> {
+    fn polyak(&mut self, online: &Mlp, tau: f32) {
         for (t, o) in self.params.iter_mut().zip(&online.params) {
             for (t, o) in t.iter_mut().zip(o) {
                 *t = *t * (1.0 - tau) + o * tau;
             }
         }
-        self.refresh()
     }
 }
 
@@ -372,118 +377,6 @@ fn transpose(w: &[f32], rows: usize, cols: usize) -> Vec<f32> {
         }
     }
     t
-}
-
-/// Moments below this are flushed to zero (see [`Adam::step`]).
-const TINY: f32 = 1e-30;
-
-/// Adam without weight decay, as `torch.optim.Adam` computes it; its state can be saved.
-#[derive(Debug, Clone)]
-pub(crate) struct Adam {
-    pub(crate) t: u64,
-    pub(crate) m: Vec<Vec<f32>>,
-    pub(crate) v: Vec<Vec<f32>>,
-    lr: f64,
-    beta1: f64,
-    beta2: f64,
-    eps: f64,
-}
-
-impl Adam {
-    fn new(net: &Mlp, c: &Td3Config) -> Self {
-        let zeros: Vec<Vec<f32>> = net.params.iter().map(|p| vec![0.0; p.len()]).collect();
-        Self {
-            t: 0,
-            m: zeros.clone(),
-            v: zeros,
-            lr: c.learning_rate,
-            beta1: c.adam_beta1,
-            beta2: c.adam_beta2,
-            eps: c.adam_eps,
-        }
-    }
-
-    pub(crate) fn restore(c: &Td3Config, t: u64, m: Vec<Vec<f32>>, v: Vec<Vec<f32>>) -> Self {
-        Self {
-            t,
-            m,
-            v,
-            lr: c.learning_rate,
-            beta1: c.adam_beta1,
-            beta2: c.adam_beta2,
-            eps: c.adam_eps,
-        }
-    }
-
-    fn step(&mut self, net: &mut Mlp, grads: &[Tensor]) -> Result<(), AgentError> {
-        self.t += 1;
-        let t = self.t as i32;
-        let bc1 = 1.0 - self.beta1.powi(t);
-        let bc2_sqrt = (1.0 - self.beta2.powi(t)).sqrt();
-        let step_size = (self.lr / bc1) as f32;
-        let (b1, b2, eps, inv_bc2) = (
-            self.beta1 as f32,
-            self.beta2 as f32,
-            self.eps as f32,
-            (1.0 / bc2_sqrt) as f32,
-        );
-        for (((p, m), v), g) in net
-            .params
-            .iter_mut()
-            .zip(&mut self.m)
-            .zip(&mut self.v)
-            .zip(grads)
-        {
-            read(g, |g| {
-                let n = p.len().min(g.len()).min(m.len()).min(v.len());
-                let (p, m, v, g) = (&mut p[..n], &mut m[..n], &mut v[..n], &g[..n]);
-                for i in 0..n {
-                    // Moments of parameters whose gradient stays zero (dead ReLU units) decay
-                    // geometrically into subnormal floats, which are ~100x slower on x86:
-                    // flush them to zero (their contribution is below 1e-30 anyway).
-                    let nm = b1 * m[i] + (1.0 - b1) * g[i];
-                    let nv = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                    m[i] = if nm.abs() < TINY { 0.0 } else { nm };
-                    v[i] = if nv < TINY { 0.0 } else { nv };
-                    p[i] -= step_size * m[i] / (v[i].sqrt() * inv_bc2 + eps);
-                }
-            })?;
-        }
-        net.refresh()
-    }
-}
-
-/// Whether TD3's candle matmuls (the gemm crate) may split across threads; single by default.
-///
-/// gemm's threading threshold is process-wide, so a learner sets it only for the duration
-/// of its own calls ([`MatmulScope`]) and restores it after: the CNN in the same process
-/// keeps its own threading. Single-threaded is the default because for batch-100 400-300
-/// networks the products are too small to split well (on the 2-core reference machine one
-/// thread gave more updates/s than two; see `bench td3`).
-static MATMUL_MULTITHREADED: AtomicBool = AtomicBool::new(false);
-
-/// Chooses whether TD3's matmuls may use several threads (for `bench td3`).
-pub fn set_matmul_multithreaded(multi: bool) {
-    MATMUL_MULTITHREADED.store(multi, Ordering::SeqCst);
-}
-
-/// gemm's threading threshold set for TD3's calls while alive; the previous value comes back on drop.
-pub(crate) struct MatmulScope(usize);
-
-impl MatmulScope {
-    pub(crate) fn enter() -> Self {
-        let previous = gemm::get_threading_threshold();
-        if !MATMUL_MULTITHREADED.load(Ordering::SeqCst) {
-            gemm::set_threading_threshold(usize::MAX);
-        }
-        Self(previous)
-    }
-}
-
-impl Drop for MatmulScope {
-    fn drop(&mut self) {
-        gemm::set_threading_threshold(self.0);
-    }
 }
 
 /// Losses of one gradient step.
@@ -537,8 +430,8 @@ impl Td3 {
             obs_dim,
             act_dim,
             actor_target: actor.clone(),
-            actor_opt: Adam::new(&actor, config),
-            critic_opts: critics.iter().map(|c| Adam::new(c, config)).collect(),
+            actor_opt: adam_for(&actor, config),
+            critic_opts: critics.iter().map(|c| adam_for(c, config)).collect(),
             critic_targets: critics.clone(),
             actor,
             critics,
@@ -570,7 +463,7 @@ impl Td3 {
                 found: obs.len(),
             });
         }
-        Ok(self.actor.forward(obs.to_vec(), 1)?.out)
+        Ok(self.actor.forward(obs.to_vec(), 1).out)
     }
 
     /// Greedy actions of `rows` observations stacked row-major.
@@ -582,7 +475,7 @@ impl Td3 {
                 found: obs.len(),
             });
         }
-        Ok(self.actor.forward(obs.to_vec(), rows)?.out)
+        Ok(self.actor.forward(obs.to_vec(), rows).out)
     }
 
     /// Every parameter as flat vectors, named (`actor.0.weight` is `[in, out]` row-major).
@@ -628,10 +521,9 @@ impl Td3 {
                 found: batch.obs.len(),
             });
         }
-        let _scope = MatmulScope::enter();
         self.n_updates += 1;
         // Target: r + gamma (1 - terminated) min_i Q'_i(s', clip(pi'(s') + clip(eps))).
-        let mut next_act = self.actor_target.forward(batch.next_obs.clone(), rows)?.out;
+        let mut next_act = self.actor_target.forward(batch.next_obs.clone(), rows).out;
         if c.target_policy_noise > 0.0 {
             let (sigma, clip) = (c.target_policy_noise as f32, c.target_noise_clip as f32);
             for a in &mut next_act {
@@ -640,9 +532,13 @@ impl Td3 {
             }
         }
         let xn = self.critic_input(&batch.next_obs, &next_act, rows);
+        let target_qs: Vec<Vec<f32>> = self
+            .critic_targets
+            .par_iter()
+            .map(|t| t.forward(xn.clone(), rows).out)
+            .collect();
         let mut next_q = vec![f32::INFINITY; rows];
-        for t in &self.critic_targets {
-            let q = t.forward(xn.clone(), rows)?.out;
+        for q in target_qs {
             for (m, q) in next_q.iter_mut().zip(q) {
                 *m = m.min(q);
             }
@@ -652,50 +548,78 @@ impl Td3 {
             .map(|i| batch.reward[i] + (1.0 - batch.done[i]) * gamma * next_q[i])
             .collect();
 
-        // Critics: minimise sum_i mean (Q_i(s, a) - y)^2.
+        // Critics, side by side: minimise sum_i mean (Q_i(s, a) - y)^2.
         let x = self.critic_input(&batch.obs, &batch.act, rows);
-        let mut critic_loss = 0.0f32;
-        for (critic, opt) in self.critics.iter_mut().zip(&mut self.critic_opts) {
-            let cache = critic.forward(x.clone(), rows)?;
-            let mut g = Vec::with_capacity(rows);
-            for (q, y) in cache.out.iter().zip(&y) {
-                critic_loss += (q - y) * (q - y) / rows as f32;
-                g.push(2.0 * (q - y) / rows as f32);
-            }
-            let (grads, _) = critic.backward(&cache, g, true, false)?;
-            opt.step(critic, &grads)?;
-        }
+        let squared_errors: Vec<Vec<f32>> = self
+            .critics
+            .par_iter_mut()
+            .zip(self.critic_opts.par_iter_mut())
+            .map(|(critic, opt)| critic_step(critic, opt, x.clone(), &y))
+            .collect();
+        // summed in critic order, so that the loss does not depend on the threads
+        let critic_loss = squared_errors.iter().flatten().fold(0.0f32, |s, e| s + e);
 
         // Delayed actor: minimise -mean Q1(s, pi(s)); then move all targets.
         let mut actor_loss = None;
+        let tau = c.tau as f32;
         if self.n_updates.is_multiple_of(c.policy_delay) {
-            let tau = c.tau as f32;
-            let acache = self.actor.forward(batch.obs.clone(), rows)?;
-            let xa = self.critic_input(&batch.obs, &acache.out, rows);
-            let qcache = self.critics[0].forward(xa, rows)?;
-            actor_loss = Some(-qcache.out.iter().sum::<f32>() / rows as f32);
-            let (_, dx) =
-                self.critics[0].backward(&qcache, vec![-1.0 / rows as f32; rows], false, true)?;
-            let dx = dx.unwrap_or_default();
-            let (od, ad) = (self.obs_dim, self.act_dim);
-            let mut ga = Vec::with_capacity(rows * ad);
-            for (dxr, ar) in dx.chunks_exact(od + ad).zip(acache.out.chunks_exact(ad)) {
-                for (d, a) in dxr[od..].iter().zip(ar) {
-                    ga.push(d * (1.0 - a * a));
-                }
-            }
-            let (grads, _) = self.actor.backward(&acache, ga, true, false)?;
-            self.actor_opt.step(&mut self.actor, &grads)?;
-            for (t, o) in self.critic_targets.iter_mut().zip(&self.critics) {
-                t.polyak(o, tau)?;
-            }
-            self.actor_target.polyak(&self.actor, tau)?;
+            actor_loss = Some(self.actor_step(batch));
+            self.critic_targets
+                .par_iter_mut()
+                .zip(self.critics.par_iter())
+                .for_each(|(t, o)| t.polyak(o, tau));
+            self.actor_target.polyak(&self.actor, tau);
         }
         Ok(UpdateStats {
             critic_loss,
             actor_loss,
         })
     }
+}
+
+impl Td3 {
+    /// One actor step through the first critic; returns the actor loss.
+    fn actor_step(&mut self, batch: &Batch) -> f32 {
+        let rows = batch.reward.len();
+        let acache = self.actor.forward(batch.obs.clone(), rows);
+        let xa = self.critic_input(&batch.obs, &acache.out, rows);
+        let qcache = self.critics[0].forward(xa, rows);
+        let loss = -qcache.out.iter().sum::<f32>() / rows as f32;
+        let (_, dx) =
+            self.critics[0].backward(&qcache, vec![-1.0 / rows as f32; rows], false, true);
+        let dx = dx.unwrap_or_default();
+        let (od, ad) = (self.obs_dim, self.act_dim);
+        let mut ga = Vec::with_capacity(rows * ad);
+        for dxr in dx.chunks_exact(od + ad) {
+            ga.extend_from_slice(&dxr[od..]);
+        }
+        act_grad(&mut ga, &acache.out, Activation::ExactTanh);
+        let (grads, _) = self.actor.backward(&acache, ga, true, false);
+        self.actor_opt
+            .step(&mut self.actor.params, &grads, Parallelism::None);
+        loss
+    }
+}
+
+/// One step of `critic` towards the targets `y` on inputs `x`; returns each row's share of
+/// the mean squared error.
+fn critic_step(critic: &mut Mlp, opt: &mut Adam, x: Vec<f32>, y: &[f32]) -> Vec<f32> {
+    let rows = y.len();
+    let cache = critic.forward(x, rows);
+    let mut errors = Vec::with_capacity(rows);
+    let mut g = Vec::with_capacity(rows);
+    for (q, y) in cache.out.iter().zip(y) {
+        errors.push((q - y) * (q - y) / rows as f32);
+        g.push(2.0 * (q - y) / rows as f32);
+    }
+    let (grads, _) = critic.backward(&cache, g, true, false);
+    opt.step(&mut critic.params, &grads, Parallelism::None);
+    errors
+}
+
+/// Fresh Adam state for `net`'s parameters.
+fn adam_for(net: &Mlp, c: &Td3Config) -> Adam {
+    Adam::new(c.adam(), net.params.iter().map(Vec::len))
 }
 
 const STREAM_INIT: u64 = 0;

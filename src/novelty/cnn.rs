@@ -19,12 +19,16 @@
 //! product splits its output (never its inner dimension) over threads, so results are
 //! bit-identical on any number of threads.
 
-use candle_core::{D, Device, Tensor};
-use gemm::Parallelism;
-use rand::{Rng, SeedableRng, seq::SliceRandom};
+use candle_core::{Device, Tensor};
+use rand::{SeedableRng, seq::SliceRandom};
 use rand_chacha::ChaCha8Rng;
 
 use super::encode::Encoded;
+pub use crate::nn::{Activation, AdamConfig, with_threads};
+use crate::nn::{
+    Adam, Dense, Parallelism, View, act_grad, col_sums, dense_backward, dense_forward, join,
+    matmul, par_act_grad, par_bias_act, pool_parallelism, torch_uniform,
+};
 
 /// Filters of the first convolution.
 pub const CONV1_FILTERS: usize = 256;
@@ -47,10 +51,6 @@ const PAIR: usize = CONV2_STRIDE * CONV1_FILTERS;
 /// Values of one second-layer window.
 const WINDOW2: usize = CONV2_KERNEL * CONV1_FILTERS;
 
-/// Adam moments below this are flushed to zero: moments of parameters whose gradient stays
-/// zero (dead ReLU units) decay geometrically into subnormal floats, ~100x slower on x86.
-const TINY: f32 = 1e-30;
-
 /// Classifier errors.
 #[derive(Debug, thiserror::Error)]
 pub enum CnnError {
@@ -63,418 +63,6 @@ pub enum CnnError {
     /// Fewer training episodes than one batch, or labels that do not match the inputs.
     #[error("training data: {0}")]
     Data(String),
-}
-
-/// Hidden-layer activation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Activation {
-    /// tanh (the reference notebooks).
-    Tanh,
-    /// ReLU (the paper's text).
-    Relu,
-}
-
-/// tanh as a rational function (Eigen's `ptanh_float`: odd degree-13 numerator over
-/// degree-6 denominator, clamped beyond +-7.9 where f32 tanh is +-1): within a few ulp of
-/// tanh, branch-free so loops over it vectorize, and several times faster than libm.
-#[inline(always)]
-fn fast_tanh(x: f32) -> f32 {
-    const CLAMP: f32 = 7.905_311;
-    const A1: f32 = 4.893_524_6e-3;
-    const A3: f32 = 6.372_619_3e-4;
-    const A5: f32 = 1.485_722_4e-5;
-    const A7: f32 = 5.122_297e-8;
-    const A9: f32 = -8.604_672e-11;
-    const A11: f32 = 2.000_188e-13;
-    const A13: f32 = -2.760_768_5e-16;
-    const B0: f32 = 4.893_525e-3;
-    const B2: f32 = 2.268_434_6e-3;
-    const B4: f32 = 1.185_347_1e-4;
-    const B6: f32 = 1.198_258_4e-6;
-    let small = x.abs() < 4e-4;
-    let xc = x.clamp(-CLAMP, CLAMP);
-    let x2 = xc * xc;
-    let mut p = A13;
-    p = p * x2 + A11;
-    p = p * x2 + A9;
-    p = p * x2 + A7;
-    p = p * x2 + A5;
-    p = p * x2 + A3;
-    p = p * x2 + A1;
-    p *= xc;
-    let mut q = B6;
-    q = q * x2 + B4;
-    q = q * x2 + B2;
-    q = q * x2 + B0;
-    if small { x } else { p / q }
-}
-
-impl Activation {
-    /// The activation of one value.
-    #[inline(always)]
-    fn value(self, x: f32) -> f32 {
-        match self {
-            Activation::Tanh => fast_tanh(x),
-            Activation::Relu => x.max(0.0),
-        }
-    }
-
-    /// The derivative expressed through the output `y` (`1 - y^2`; ReLU: `y > 0`).
-    #[inline(always)]
-    fn grad(self, y: f32, g: f32) -> f32 {
-        match self {
-            Activation::Tanh => g * (1.0 - y * y),
-            Activation::Relu => {
-                if y > 0.0 {
-                    g
-                } else {
-                    0.0
-                }
-            }
-        }
-    }
-}
-
-/// Defines `$name`, which runs the `#[inline(always)]` kernel `$kernel` compiled for
-/// AVX-512 where the CPU has it (runtime check) and for the baseline target elsewhere. The
-/// kernels are element-wise (no reordered sums), so both give the same bits.
-macro_rules! simd_dispatch {
-    ($(#[$doc:meta])* fn $name:ident($($arg:ident: $ty:ty),*) => $kernel:ident) => {
-        $(#[$doc])*
-        fn $name($($arg: $ty),*) {
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx512f")]
-                fn wide($($arg: $ty),*) {
-                    $kernel($($arg),*)
-                }
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU supports AVX-512F, checked just above.
-                    unsafe { wide($($arg),*) };
-                    return;
-                }
-            }
-            $kernel($($arg),*)
-        }
-    };
-}
-
-#[inline(always)]
-fn bias_act_kernel(rows: &mut [f32], bias: &[f32], act: Option<Activation>) {
-    let w = bias.len().max(1);
-    match act {
-        Some(act) if bias.is_empty() => rows.iter_mut().for_each(|y| *y = act.value(*y)),
-        Some(act) => {
-            for row in rows.chunks_exact_mut(w) {
-                for (y, b) in row.iter_mut().zip(bias) {
-                    *y = act.value(*y + b);
-                }
-            }
-        }
-        None => {
-            for row in rows.chunks_exact_mut(w) {
-                for (y, b) in row.iter_mut().zip(bias) {
-                    *y += b;
-                }
-            }
-        }
-    }
-}
-
-simd_dispatch!(
-    /// `rows[i][j] = act(rows[i][j] + bias[j])` (no bias when `bias` is empty; identity
-    /// when `act` is `None`).
-    fn bias_act(rows: &mut [f32], bias: &[f32], act: Option<Activation>) => bias_act_kernel
-);
-
-#[inline(always)]
-fn act_grad_kernel(grad: &mut [f32], out: &[f32], act: Activation) {
-    for (g, &y) in grad.iter_mut().zip(out) {
-        *g = act.grad(y, *g);
-    }
-}
-
-simd_dispatch!(
-    /// `grad *= act'` given the activation's outputs `out` (gradient through the activation).
-    fn act_grad(grad: &mut [f32], out: &[f32], act: Activation) => act_grad_kernel
-);
-
-/// Constants of one Adam step (torch semantics, bias-corrected, no weight decay).
-#[derive(Debug, Clone, Copy)]
-struct AdamStep {
-    beta1: f32,
-    one_minus_beta1: f32,
-    beta2: f32,
-    one_minus_beta2: f32,
-    /// `1 / (1 - beta1^t)`.
-    scale_m: f32,
-    /// `1 / (1 - beta2^t)`.
-    scale_v: f32,
-    lr: f32,
-    eps: f32,
-}
-
-#[inline(always)]
-fn adam_kernel(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) {
-    for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-        let nm = s.beta1 * *m + s.one_minus_beta1 * g;
-        let nv = s.beta2 * *v + s.one_minus_beta2 * (g * g);
-        *m = if nm.abs() < TINY { 0.0 } else { nm };
-        *v = if nv < TINY { 0.0 } else { nv };
-        let m_hat = *m * s.scale_m;
-        let v_hat = *v * s.scale_v;
-        *p -= (m_hat / (v_hat.sqrt() + s.eps)) * s.lr;
-    }
-}
-
-simd_dispatch!(
-    /// One Adam update of parameters `p` with gradients `g` and moments `m`, `v`.
-    fn adam(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep) => adam_kernel
-);
-
-/// Sums of the columns of the `width`-wide rows of each of `blocks` into `dst`.
-fn col_sums<'a>(dst: &mut [f32], blocks: impl Iterator<Item = &'a [f32]>) {
-    dst.fill(0.0);
-    let w = dst.len().max(1);
-    for block in blocks {
-        for row in block.chunks_exact(w) {
-            for (d, x) in dst.iter_mut().zip(row) {
-                *d += x;
-            }
-        }
-    }
-}
-
-/// A strided matrix inside a slice: element (i, j) at `off + i * rs + j * cs`.
-#[derive(Debug, Clone, Copy)]
-struct View {
-    off: usize,
-    rows: usize,
-    cols: usize,
-    rs: usize,
-    cs: usize,
-}
-
-impl View {
-    /// A row-major `rows x cols` matrix at `off`.
-    fn rm(off: usize, rows: usize, cols: usize) -> Self {
-        Self {
-            off,
-            rows,
-            cols,
-            rs: cols,
-            cs: 1,
-        }
-    }
-
-    /// The transpose (no copy).
-    fn t(self) -> Self {
-        Self {
-            off: self.off,
-            rows: self.cols,
-            cols: self.rows,
-            rs: self.cs,
-            cs: self.rs,
-        }
-    }
-
-    /// One past the last element it touches.
-    fn end(&self) -> usize {
-        if self.rows == 0 || self.cols == 0 {
-            self.off
-        } else {
-            self.off + (self.rows - 1) * self.rs + (self.cols - 1) * self.cs + 1
-        }
-    }
-}
-
-/// `dst = a b` (or `dst += a b` when `accumulate`) with the gemm crate.
-///
-/// Panics when the shapes disagree or a view leaves its slice: that is a bug of this
-/// module, and the check is what makes the raw-pointer call sound.
-#[allow(clippy::too_many_arguments)]
-fn matmul(
-    dst: &mut [f32],
-    d: View,
-    accumulate: bool,
-    a_buf: &[f32],
-    a: View,
-    b_buf: &[f32],
-    b: View,
-    par: Parallelism,
-) {
-    assert!(
-        a.rows == d.rows && b.cols == d.cols && a.cols == b.rows,
-        "matmul shapes"
-    );
-    assert!(
-        d.end() <= dst.len() && a.end() <= a_buf.len() && b.end() <= b_buf.len(),
-        "matmul view out of bounds"
-    );
-    if d.rows == 0 || d.cols == 0 {
-        return;
-    }
-    if a.cols == 0 {
-        if !accumulate {
-            for i in 0..d.rows {
-                for j in 0..d.cols {
-                    dst[d.off + i * d.rs + j * d.cs] = 0.0;
-                }
-            }
-        }
-        return;
-    }
-    // SAFETY: every element the call reads or writes lies inside its slice (checked above;
-    // strides are non-negative), `dst` is borrowed mutably so it aliases neither operand,
-    // and f32 is a type gemm supports.
-    unsafe {
-        gemm::gemm(
-            d.rows,
-            d.cols,
-            a.cols,
-            dst.as_mut_ptr().add(d.off),
-            d.cs as isize,
-            d.rs as isize,
-            accumulate,
-            a_buf.as_ptr().add(a.off),
-            a.cs as isize,
-            a.rs as isize,
-            b_buf.as_ptr().add(b.off),
-            b.cs as isize,
-            b.rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            par,
-        );
-    }
-}
-
-/// Element-wise passes shorter than this stay on one thread.
-const PAR_MIN: usize = 1 << 15;
-
-/// Number of pieces to split element-wise work of `len` values into.
-fn pieces(par: Parallelism, len: usize) -> usize {
-    match par {
-        Parallelism::Rayon(n) if len >= PAR_MIN => n.max(1),
-        _ => 1,
-    }
-}
-
-/// Piece length: `len / pieces`, rounded up to whole rows of `row` values.
-fn piece_len(len: usize, pieces: usize, row: usize) -> usize {
-    let row = row.max(1);
-    len.div_ceil(pieces.max(1)).div_ceil(row).max(1) * row
-}
-
-/// [`bias_act`] split over the pool's threads (same result: element-wise).
-fn par_bias_act(rows: &mut [f32], bias: &[f32], act: Option<Activation>, par: Parallelism) {
-    use rayon::prelude::*;
-    let n = pieces(par, rows.len());
-    if n < 2 {
-        return bias_act(rows, bias, act);
-    }
-    let len = piece_len(rows.len(), n, bias.len());
-    rows.par_chunks_mut(len)
-        .for_each(|r| bias_act(r, bias, act));
-}
-
-/// [`act_grad`] split over the pool's threads.
-fn par_act_grad(grad: &mut [f32], out: &[f32], act: Activation, par: Parallelism) {
-    use rayon::prelude::*;
-    let n = pieces(par, grad.len());
-    if n < 2 {
-        return act_grad(grad, out, act);
-    }
-    let len = piece_len(grad.len(), n, 1);
-    grad.par_chunks_mut(len)
-        .zip(out.par_chunks(len))
-        .for_each(|(g, y)| act_grad(g, y, act));
-}
-
-/// [`adam`] split over the pool's threads.
-fn par_adam(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], s: AdamStep, par: Parallelism) {
-    use rayon::prelude::*;
-    let n = pieces(par, p.len());
-    if n < 2 {
-        return adam(p, g, m, v, s);
-    }
-    let len = piece_len(p.len(), n, 1);
-    p.par_chunks_mut(len)
-        .zip(g.par_chunks(len))
-        .zip(m.par_chunks_mut(len))
-        .zip(v.par_chunks_mut(len))
-        .for_each(|(((p, g), m), v)| adam(p, g, m, v, s));
-}
-
-/// Backward of a dense layer `y = x W + b` over `rows` rows: the weight gradient (into `gw`
-/// at `w_off`) and bias gradient (`gb`) on one side, `dx = dy W^T` on the other.
-#[allow(clippy::too_many_arguments)]
-fn dense_backward(
-    par: Parallelism,
-    gw: &mut [f32],
-    gb: &mut [f32],
-    params: &[f32],
-    w_off: usize,
-    n_in: usize,
-    n_out: usize,
-    rows: usize,
-    x: &[f32],
-    dy: &[f32],
-    dx: &mut [f32],
-) {
-    join(
-        par,
-        || {
-            matmul(
-                gw,
-                View::rm(w_off, n_in, n_out),
-                false,
-                x,
-                View::rm(0, rows, n_in).t(),
-                dy,
-                View::rm(0, rows, n_out),
-                par,
-            );
-            col_sums(gb, std::iter::once(dy));
-        },
-        || {
-            matmul(
-                dx,
-                View::rm(0, rows, n_in),
-                false,
-                dy,
-                View::rm(0, rows, n_out),
-                params,
-                View::rm(w_off, n_in, n_out).t(),
-                par,
-            );
-        },
-    );
-}
-
-/// Runs `a` and `b`, side by side on the pool when `par` has threads.
-fn join(par: Parallelism, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
-    match par {
-        Parallelism::None => {
-            a();
-            b();
-        }
-        Parallelism::Rayon(_) => {
-            rayon::join(a, b);
-        }
-    }
-}
-
-/// Parallelism for the products: the current rayon pool's threads (see [`with_threads`]).
-fn parallelism() -> Parallelism {
-    match rayon::current_num_threads() {
-        0 | 1 => Parallelism::None,
-        n => Parallelism::Rayon(n),
-    }
 }
 
 /// Output length of a 1D convolution without padding: `(input - kernel) / stride + 1`
@@ -739,8 +327,8 @@ pub struct TrainConfig {
     pub batch_size: usize,
     /// Shuffle the episodes every epoch (seeded) instead of keeping their order.
     pub shuffle: bool,
-    /// Adam learning rate.
-    pub learning_rate: f64,
+    /// Adam's learning rate, betas and epsilon.
+    pub adam: AdamConfig,
 }
 
 impl Default for TrainConfig {
@@ -750,7 +338,7 @@ impl Default for TrainConfig {
             epochs: 500,
             batch_size: 100,
             shuffle: false,
-            learning_rate: 1e-3,
+            adam: AdamConfig::default(),
         }
     }
 }
@@ -776,10 +364,7 @@ impl Cnn {
         ];
         let mut params = Vec::with_capacity(o.total);
         for (end, fan_in) in segments {
-            let bound = 1.0 / (fan_in as f32).sqrt();
-            while params.len() < end {
-                params.push(rng.random_range(-bound..bound));
-            }
+            torch_uniform(&mut rng, end - params.len(), fan_in, &mut params);
         }
         Ok(Self {
             shape,
@@ -884,43 +469,28 @@ impl Cnn {
             par,
         );
         flatten(&mut w.h2, &mut w.flat, b, d.len2, false);
-        matmul(
-            &mut w.h3,
-            View::rm(0, b, HIDDEN),
-            false,
-            &w.flat,
-            View::rm(0, b, d.flat),
-            p,
-            View::rm(o.w3, d.flat, HIDDEN),
-            par,
-        );
-        bias_act(&mut w.h3[..b * HIDDEN], &p[o.b3..o.b3 + HIDDEN], Some(act));
-        matmul(
-            &mut w.h4,
-            View::rm(0, b, HIDDEN),
-            false,
-            &w.h3,
-            View::rm(0, b, HIDDEN),
-            p,
-            View::rm(o.w4, HIDDEN, HIDDEN),
-            par,
-        );
-        bias_act(&mut w.h4[..b * HIDDEN], &p[o.b4..o.b4 + HIDDEN], Some(act));
-        matmul(
-            &mut w.logits,
-            View::rm(0, b, d.classes),
-            false,
-            &w.h4,
-            View::rm(0, b, HIDDEN),
-            p,
-            View::rm(o.w5, HIDDEN, d.classes),
-            par,
-        );
-        bias_act(
-            &mut w.logits[..b * d.classes],
-            &p[o.b5..o.b5 + d.classes],
-            None,
-        );
+        let (l3, l4, l5) = self.dense_layers();
+        dense_forward(l3, b, &w.flat, &mut w.h3, Some(act), par);
+        dense_forward(l4, b, &w.h3, &mut w.h4, Some(act), par);
+        dense_forward(l5, b, &w.h4, &mut w.logits, None, par);
+    }
+
+    /// The three linear layers.
+    fn dense_layers(&self) -> (Dense<'_>, Dense<'_>, Dense<'_>) {
+        let (o, p) = (self.offsets, &self.params[..]);
+        let flat = self.shape.conv2_len * CONV2_FILTERS;
+        let layer = |w_off: usize, b_off: usize, n_in: usize, n_out: usize| Dense {
+            params: p,
+            w_off,
+            bias: &p[b_off..b_off + n_out],
+            n_in,
+            n_out,
+        };
+        (
+            layer(o.w3, o.b3, flat, HIDDEN),
+            layer(o.w4, o.b4, HIDDEN, HIDDEN),
+            layer(o.w5, o.b5, HIDDEN, self.shape.classes),
+        )
     }
 
     /// Backward pass of a full batch (`w.cap` episodes) after [`Self::forward_work`], from
@@ -933,31 +503,20 @@ impl Cnn {
         }
         let d = Dims::new(&self.shape);
         let (o, act, p) = (self.offsets, self.activation, &self.params[..]);
-        let (h, c) = (HIDDEN, d.classes);
         let r2 = b * d.len2;
-        let (gw, gb) = g.split_at_mut(o.b5);
+        let (l3, l4, l5) = self.dense_layers();
         // output layer
-        dense_backward(par, gw, gb, p, o.w5, h, c, b, &w.h4, &w.dl, &mut w.d4);
+        let (gw, gb) = g.split_at_mut(o.b5);
+        dense_backward(l5, b, &w.h4, &w.dl, Some((gw, gb)), Some(&mut w.d4), par);
         act_grad(&mut w.d4, &w.h4, act);
         // second linear layer
         let (gw, gb) = g[..o.w5].split_at_mut(o.b4);
-        dense_backward(par, gw, gb, p, o.w4, h, h, b, &w.h3, &w.d4, &mut w.d3);
+        dense_backward(l4, b, &w.h3, &w.d4, Some((gw, gb)), Some(&mut w.d3), par);
         act_grad(&mut w.d3, &w.h3, act);
         // first linear layer
         let (gw, gb) = g[..o.w4].split_at_mut(o.b3);
-        dense_backward(
-            par,
-            gw,
-            gb,
-            p,
-            o.w3,
-            d.flat,
-            h,
-            b,
-            &w.flat,
-            &w.d3,
-            &mut w.dflat,
-        );
+        let (flat, d3, dflat) = (&w.flat, &w.d3, &mut w.dflat);
+        dense_backward(l3, b, flat, d3, Some((gw, gb)), Some(dflat), par);
         flatten(&mut w.d2, &mut w.dflat, b, d.len2, true);
         par_act_grad(
             &mut w.d2[..r2 * CONV2_FILTERS],
@@ -1061,7 +620,7 @@ impl Cnn {
         }
         let idx: Vec<u32> = (0..b as u32).collect();
         arrange(&w.win, &idx, &d, &mut w.x);
-        self.forward_work(&mut w, b, parallelism());
+        self.forward_work(&mut w, b, pool_parallelism());
         Ok((
             Tensor::from_vec(w.h4, (b, HIDDEN), &Device::Cpu)?,
             Tensor::from_vec(w.logits, (b, s.classes), &Device::Cpu)?,
@@ -1103,10 +662,9 @@ impl Cnn {
         let mut work = Work::new(&d, bs, true);
         let mut batch_labels = vec![0u32; bs];
         let total = self.offsets.total;
-        let (mut grads, mut m, mut v) = (vec![0.0; total], vec![0.0; total], vec![0.0; total]);
-        let par = parallelism();
-        let (beta1, beta2, eps) = (0.9f64, 0.999f64, 1e-8f64);
-        let mut step = 0i32;
+        let mut grads = vec![0.0; total];
+        let mut adam = Adam::new(cfg.adam, [total]);
+        let par = pool_parallelism();
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5348_5546_464c_4521);
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut trace = Vec::with_capacity(cfg.epochs);
@@ -1125,18 +683,7 @@ impl Cnn {
                 let loss =
                     softmax_cross_entropy(&work.logits, &batch_labels, d.classes, &mut work.dl);
                 self.backward_work(&mut work, &mut grads, par);
-                step = step.saturating_add(1);
-                let s = AdamStep {
-                    beta1: beta1 as f32,
-                    one_minus_beta1: (1.0 - beta1) as f32,
-                    beta2: beta2 as f32,
-                    one_minus_beta2: (1.0 - beta2) as f32,
-                    scale_m: (1.0 / (1.0 - beta1.powi(step))) as f32,
-                    scale_v: (1.0 / (1.0 - beta2.powi(step))) as f32,
-                    lr: cfg.learning_rate as f32,
-                    eps: eps as f32,
-                };
-                par_adam(&mut self.params, &grads, &mut m, &mut v, s, par);
+                adam.step(std::slice::from_mut(&mut self.params), &[&grads[..]], par);
                 loss_sum += loss;
             }
             let mean = loss_sum / batches as f32;
@@ -1155,7 +702,7 @@ impl Cnn {
         let mut embeddings = Vec::with_capacity(n * HIDDEN);
         let mut logits = Vec::with_capacity(n * d.classes);
         let mut work = Work::new(&d, n.min(CHUNK), false);
-        let par = parallelism();
+        let par = pool_parallelism();
         let idx: Vec<u32> = (0..n.min(CHUNK) as u32).collect();
         let mut start = 0;
         while start < n {
@@ -1175,11 +722,6 @@ impl Cnn {
     pub fn predict(&self, x: &Encoded) -> Result<Vec<u32>, CnnError> {
         let out = self.outputs(x)?;
         Ok(argmax_rows(&out.logits, self.shape.classes))
-    }
-
-    /// Softmax probabilities from `(n, classes)` logits (for tests and callers).
-    pub fn softmax(logits: &Tensor) -> Result<Tensor, CnnError> {
-        Ok(candle_nn::ops::softmax(logits, D::Minus1)?)
     }
 
     /// The values of all parameters, flattened in layer order (to compare two networks).
@@ -1202,18 +744,6 @@ pub fn argmax_rows(values: &[f32], k: usize) -> Vec<u32> {
             best as u32
         })
         .collect()
-}
-
-/// Runs `f` on a dedicated rayon pool of `threads` threads (0 = all cores), so that
-/// candle's matrix products use exactly that many threads.
-pub fn with_threads<R: Send>(
-    threads: usize,
-    f: impl FnOnce() -> R + Send,
-) -> Result<R, rayon::ThreadPoolBuildError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
-    Ok(pool.install(f))
 }
 
 #[cfg(test)]
@@ -1259,22 +789,6 @@ mod tests {
             l.flatten_all().and_then(|t| t.to_vec1::<f32>()).ok(),
             Some(out.logits)
         );
-    }
-
-    #[test]
-    fn fast_tanh_is_within_a_few_ulp_of_tanh() {
-        let mut worst = 0.0f64;
-        for i in -200_000..=200_000 {
-            let x = i as f32 * 5e-5;
-            let exact = f64::from(x).tanh();
-            let err = (f64::from(fast_tanh(x)) - exact).abs() / exact.abs().max(1e-30);
-            worst = worst.max(err);
-        }
-        assert!(worst < 1e-6, "relative error {worst}");
-        for x in [12.0f32, 100.0, f32::MAX] {
-            assert_eq!(fast_tanh(x), 1.0);
-            assert_eq!(fast_tanh(-x), -1.0);
-        }
     }
 
     /// Direct (torch-layout) evaluation of the network: loops over filters and taps.
@@ -1439,7 +953,7 @@ mod tests {
             epochs: 30,
             batch_size: 10,
             shuffle: true,
-            learning_rate: 1e-3,
+            adam: AdamConfig::default(),
         };
         for act in [Activation::Tanh, Activation::Relu] {
             let mut net = Cnn::new(s, act, 3).expect("net");

@@ -11,7 +11,9 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::{Serialize, Serializer, ser::SerializeMap};
 
-use super::cnn::{Activation, Cnn, CnnError, CnnShape, HIDDEN, Outputs, TrainConfig, argmax_rows};
+use super::cnn::{
+    Activation, AdamConfig, Cnn, CnnError, CnnShape, HIDDEN, Outputs, TrainConfig, argmax_rows,
+};
 use super::detect::{Judgement, NoveltyParams, judge_with_floor, majority};
 use super::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episodes};
 use super::ood::{OodModel, SCORE_NAMES};
@@ -72,7 +74,7 @@ impl Protocol {
                 epochs,
                 batch_size: 10,
                 shuffle: true,
-                learning_rate: 1e-3,
+                adam: AdamConfig::default(),
             },
         }
     }

@@ -171,7 +171,7 @@ fn networks_losses_and_adam_steps_match_candles_autograd() {
         .flatten_all()
         .and_then(|t| t.to_vec1())
         .expect("a");
-    let ours_a = agent.actor.forward(b.obs.clone(), ROWS).expect("actor").out;
+    let ours_a = agent.actor.forward(b.obs.clone(), ROWS).out;
     compare("actor output", &[ours_a], &[a]).unwrap_or_else(|e| panic!("{e}"));
     let xc = agent.critic_input(&b.obs, &b.act, ROWS);
     for critic in &agent.critics {
@@ -181,7 +181,7 @@ fn networks_losses_and_adam_steps_match_candles_autograd() {
             .expect("q");
         compare(
             "critic output",
-            &[critic.forward(xc.clone(), ROWS).expect("q").out],
+            &[critic.forward(xc.clone(), ROWS).out],
             &[q],
         )
         .unwrap_or_else(|e| panic!("{e}"));

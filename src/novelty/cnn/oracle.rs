@@ -119,7 +119,7 @@ fn candle_loss_with(v: &[Var], act: Activation, x: &Encoded, labels: &[u32], how
     let dev = Device::Cpu;
     let a = |t: Tensor| {
         match act {
-            Activation::Tanh => t.tanh(),
+            Activation::Tanh | Activation::ExactTanh => t.tanh(),
             Activation::Relu => t.relu(),
         }
         .expect("activation")
@@ -233,18 +233,25 @@ fn one_adam_step_matches_candles_adamw_without_weight_decay() {
             let t = Tensor::from_vec(grad, shape.as_slice(), &Device::Cpu).expect("grad");
             store.insert(var.as_tensor(), t);
         }
+        // not torch's defaults, so that the step shows the config's values are the ones used
+        let adam = AdamConfig {
+            lr: 2e-3,
+            beta1: 0.8,
+            beta2: 0.99,
+            eps: 1e-6,
+        };
         let cfg = TrainConfig {
             epochs: 1,
             batch_size: 10,
             shuffle: false,
-            learning_rate: 1e-3,
+            adam,
         };
         net.train(&x, &y, &cfg, 0, |_, _| {}).expect("train");
         let params = candle_nn::ParamsAdamW {
-            lr: 1e-3,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
+            lr: adam.lr,
+            beta1: adam.beta1,
+            beta2: adam.beta2,
+            eps: adam.eps,
             weight_decay: 0.0,
         };
         let mut opt = candle_nn::AdamW::new(v.clone(), params).expect("adamw");
