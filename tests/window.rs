@@ -183,6 +183,69 @@ fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[test]
+fn at_half_resolution_the_view_shows_the_scene_and_clicks_land_where_they_did() {
+    let script = r#"[
+        SelectObject("cube"),
+        ClickScreen(640.0, 400.0),
+        ClickScreen(900.0, 430.0),
+        ClickScreen(700.0, 300.0),
+        Screenshot("view.png"),
+        RenderScale(2.0),
+        Quit,
+    ]"#;
+    let run = |scale: &str| {
+        let dir = tmp(&format!("scale-{scale}"));
+        let (stats, err) = gui(&dir, script, &["--render-scale", scale]);
+        // a scale out of range is refused with a hint: the one given stays
+        assert_eq!(stats["render_scale"].as_f64(), scale.parse().ok(), "{err}");
+        let (magenta, colours) = pixels_like(&dir.join("view.png"), magenta);
+        let _ = std::fs::remove_dir_all(&dir);
+        let attempts: Vec<(String, f64, f64)> = stats["attempts"]
+            .as_array()
+            .expect("attempts")
+            .iter()
+            .map(|a| {
+                let xy = |i: usize| a["action"][i].as_f64().unwrap_or(f64::NAN);
+                (a["outcome"].to_string(), xy(0), xy(1))
+            })
+            .collect();
+        (attempts, magenta, colours)
+    };
+    let (full, _, _) = run("1");
+    let (half, magenta, colours) = run("0.5");
+    assert!(full.len() >= 2, "the clicks hit the scene: {full:?}");
+    // the same rays at either resolution, within the viewport's rounding to whole pixels
+    // (about 7 action units a pixel here)
+    assert_eq!(full.len(), half.len(), "{full:?} against {half:?}");
+    for (f, h) in full.iter().zip(&half) {
+        let close = (f.1 - h.1).abs() < 5.0 && (f.2 - h.2).abs() < 5.0;
+        assert!(
+            f.0 == h.0 && close,
+            "{f:?} at full resolution, {h:?} at half"
+        );
+    }
+    assert!(
+        colours > 20,
+        "the half-resolution view is nearly blank ({colours} colours)"
+    );
+    assert!(
+        magenta > 300,
+        "the destination's magenta is missing at half resolution ({magenta} pixels)"
+    );
+}
+
+#[test]
+fn a_render_scale_out_of_range_is_one_line_before_any_window() {
+    let o = stackplay_without_display(&["gui", "--render-scale", "0.1"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--render-scale 0.1") && err.lines().count() == 1,
+        "{err}"
+    );
+}
+
 fn stackplay_without_display(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_stackplay"))
         .args(args)

@@ -26,6 +26,10 @@ pub struct GuiArgs {
     /// Window size in pixels, WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x800")]
     size: String,
+    /// Draw the 3D view at this fraction of the window's resolution, 0.25-1 [default: 1]: a
+    /// software renderer (Mesa's lavapipe) pays per pixel, so 0.5 costs about a quarter.
+    #[arg(long, value_name = "S")]
+    render_scale: Option<f32>,
     #[command(flatten)]
     rerun: super::RerunArgs,
 }
@@ -41,6 +45,19 @@ fn size(s: &str) -> Result<(u32, u32)> {
     parse()
         .filter(|&(w, h): &(u32, u32)| w >= 320 && h >= 240)
         .ok_or_else(|| anyhow::anyhow!("--size {s}: expected WIDTHxHEIGHT, at least 320x240"))
+}
+
+#[cfg(feature = "gui")]
+fn render_scale(s: Option<f32>) -> Result<stackplay::gui::resolution::RenderScale> {
+    use stackplay::gui::resolution::RenderScale;
+    s.map_or(Ok(RenderScale::default()), |s| {
+        RenderScale::new(s).map_err(|_| {
+            anyhow::anyhow!(
+                "--render-scale {s}: expected a number from {} to 1",
+                RenderScale::MIN
+            )
+        })
+    })
 }
 
 /// Opens the workbench.
@@ -63,6 +80,7 @@ pub fn gui(args: GuiArgs) -> Result<std::process::ExitCode> {
         script,
         stats: args.stats,
         size: size(&args.size)?,
+        render_scale: render_scale(args.render_scale)?,
         hooks,
     };
     match stackplay::gui::run(options) {

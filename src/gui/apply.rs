@@ -69,6 +69,10 @@ fn apply(world: &mut World, command: UiCommand) {
         UiCommand::ResetEpisode => new_episode(world),
         UiCommand::ResetCamera => *world.resource_mut::<Orbit>() = Orbit::default(),
         UiCommand::Shadows(on) => super::view::set_shadows(world, on),
+        UiCommand::RenderScale(s) => match super::resolution::RenderScale::new(s) {
+            Ok(scale) => world.insert_resource(scale),
+            Err(e) => hint(world, &e),
+        },
         UiCommand::SaveAttempts(dir) => {
             let result = world
                 .resource::<Session>()
@@ -221,6 +225,8 @@ type ClickParams = (
 /// A click in the window: a ray from the camera into the scene; where it meets the
 /// destination or the ground becomes the action (the theme itself is looked through).
 fn click_screen(world: &mut World, at: Vec2) {
+    let scale = *world.resource::<super::resolution::RenderScale>();
+    let rect = world.resource::<super::view::SceneRect>().0;
     let mut state: bevy::ecs::system::SystemState<ClickParams> =
         bevy::ecs::system::SystemState::new(world);
     let Ok((cameras, rapier, theme, windows)) = state.get(world) else {
@@ -231,6 +237,7 @@ fn click_screen(world: &mut World, at: Vec2) {
         .is_ok_and(|w| at.x >= 0.0 && at.y >= 0.0 && at.x <= w.width() && at.y <= w.height());
     let hit = (|| {
         let (camera, transform) = cameras.single().ok()?;
+        let at = scale.camera_point(at, rect);
         let ray = camera.viewport_to_world(transform, at).ok()?;
         let ctx = rapier.single().ok()?;
         let mut filter = QueryFilter::default();

@@ -35,6 +35,9 @@ pub enum UiCommand {
     ResetCamera,
     /// Draw shadows (a software renderer is far faster without).
     Shadows(bool),
+    /// Draw the 3D view at this fraction of the window's resolution (0.25-1; a software
+    /// renderer pays per pixel).
+    RenderScale(f32),
     /// Save this session's attempts as a dataset directory (the format of `eval`).
     SaveAttempts(String),
     /// Use these scene values for the session (physics, jitter, settling, rules).

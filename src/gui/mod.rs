@@ -6,6 +6,7 @@ pub mod apply;
 pub mod command;
 pub mod jobs;
 pub mod panels;
+pub mod resolution;
 pub mod session;
 pub mod view;
 
@@ -36,6 +37,8 @@ pub struct GuiOptions {
     pub stats: Option<PathBuf>,
     /// Window size in logical pixels.
     pub size: (u32, u32),
+    /// The 3D view's resolution as a fraction of the window's (`--render-scale`).
+    pub render_scale: resolution::RenderScale,
     /// Hooks that join the window's world (a rerun recorder).
     pub hooks: crate::env::EnvHooks,
 }
@@ -70,7 +73,8 @@ impl Stats {
         if mean > 0.0 { 1000.0 / mean } else { 0.0 }
     }
 
-    fn summary(&self, session: &Session, jobs: &jobs::Jobs) -> serde_json::Value {
+    fn summary(&self, world: &World) -> serde_json::Value {
+        let session = world.resource::<Session>();
         // The first frames (shader compilation, the first layout) are not play.
         let mut ms: Vec<f32> = self.frame_ms.iter().skip(10).copied().collect();
         ms.sort_by(f32::total_cmp);
@@ -96,8 +100,9 @@ impl Stats {
             "frames": self.frame_ms.len(),
             "frame_ms_median": pick(0.5),
             "frame_ms_p95": pick(0.95),
+            "render_scale": world.resource::<resolution::RenderScale>().get(),
             "attempts": attempts,
-            "jobs": jobs.records(),
+            "jobs": world.resource::<jobs::Jobs>().records(),
         })
     }
 
@@ -106,9 +111,7 @@ impl Stats {
         let Some(path) = &self.path else {
             return;
         };
-        let json = self
-            .summary(world.resource::<Session>(), world.resource::<jobs::Jobs>())
-            .to_string();
+        let json = self.summary(world).to_string();
         if let Err(e) = crate::fsutil::write_file_atomic(path, json.as_bytes()) {
             eprintln!("warning: cannot write {}: {e}", path.display());
         }
@@ -247,6 +250,7 @@ impl Plugin for WorkbenchPlugin {
             .add_message::<UiCommand>()
             .insert_resource(Session::new(o.scene.clone(), o.seed))
             .insert_resource(Speed(1.0))
+            .insert_resource(o.render_scale)
             .insert_resource(Stats {
                 frame_ms: Vec::new(),
                 path: o.stats.clone(),

@@ -12,6 +12,7 @@ use bevy_egui::{EguiContexts, egui};
 
 use super::command::UiCommand;
 use super::jobs::Jobs;
+use super::resolution::{RenderScale, SceneImage};
 use super::session::{Player, Session};
 use super::{Speed, Stats};
 use crate::scene::SceneFile;
@@ -91,6 +92,7 @@ struct View<'a> {
     clock: &'a SimClock,
     load: &'a SimLoad,
     speed: f32,
+    render_scale: f32,
     fps: f32,
 }
 
@@ -102,7 +104,7 @@ pub fn panels(
     settings: Res<SimSettings>,
     cycle: Res<AttemptCycle>,
     (rate, clock, load): (Res<SimRate>, Res<SimClock>, Res<SimLoad>),
-    speed: Res<Speed>,
+    (speed, scale, image): (Res<Speed>, Res<RenderScale>, Res<SceneImage>),
     (stats, jobs, mut scene_rect): (Res<Stats>, Res<Jobs>, ResMut<super::view::SceneRect>),
     mut out: MessageWriter<UiCommand>,
 ) -> Result {
@@ -115,6 +117,7 @@ pub fn panels(
         clock: &clock,
         load: &load,
         speed: speed.0,
+        render_scale: scale.get(),
         fps: stats.fps(),
     };
     let mut asked = Vec::new();
@@ -153,6 +156,12 @@ pub fn panels(
     // the 3D view draws only where no panel covers it (software renderers pay per pixel)
     let free = root.available_rect_before_wrap();
     scene_rect.0 = Some(Rect::new(free.min.x, free.min.y, free.max.x, free.max.y));
+    // below scale 1 the view is an image, stretched over the free rect
+    if let Some(texture) = image.texture {
+        let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+        root.painter()
+            .image(texture, free, uv, egui::Color32::WHITE);
+    }
     out.write_batch(asked);
     Ok(())
 }
@@ -303,6 +312,13 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
     let mut fast = ff;
     if ui.checkbox(&mut fast, "Fast-forward").changed() {
         out.push(UiCommand::FastForward(fast));
+    }
+    let mut scale = v.render_scale;
+    let slider = egui::Slider::new(&mut scale, RenderScale::MIN..=1.0)
+        .text("3D resolution")
+        .custom_formatter(|s, _| format!("{:.0}%", s * 100.0));
+    if ui.add(slider).changed() {
+        out.push(UiCommand::RenderScale(scale));
     }
     egui::ComboBox::from_label("theme")
         .selected_text(&v.settings.theme.pred)

@@ -284,34 +284,6 @@ pub struct ViewPlugin;
 #[derive(Resource, Default)]
 pub struct SceneRect(pub Option<Rect>);
 
-/// Fits the camera's viewport to the rect the panels leave free.
-fn fit_viewport(
-    rect: Res<SceneRect>,
-    window: Query<&Window, With<PrimaryWindow>>,
-    mut camera: Query<&mut Camera, With<Camera3d>>,
-) {
-    let (Some(r), Ok(w), Ok(mut cam)) = (rect.0, window.single(), camera.single_mut()) else {
-        return;
-    };
-    let full = UVec2::new(w.physical_width(), w.physical_height());
-    let scale = w.scale_factor();
-    let min = (r.min * scale)
-        .as_uvec2()
-        .min(full.saturating_sub(UVec2::ONE));
-    let size = ((r.max * scale).as_uvec2().min(full) - min).max(UVec2::ONE);
-    let same = cam
-        .viewport
-        .as_ref()
-        .is_some_and(|v| v.physical_position == min && v.physical_size == size);
-    if !same {
-        cam.viewport = Some(bevy::camera::Viewport {
-            physical_position: min,
-            physical_size: size,
-            ..default()
-        });
-    }
-}
-
 /// The training world's theme, shown in place of the window's own while training runs.
 #[derive(Component)]
 struct TrainingTheme;
@@ -359,6 +331,8 @@ impl Plugin for ViewPlugin {
             .init_resource::<Orbit>()
             .init_resource::<SceneRect>()
             .init_resource::<Press>()
+            .init_resource::<super::resolution::RenderScale>()
+            .init_resource::<super::resolution::SceneImage>()
             .add_systems(Startup, setup_view)
             .add_systems(
                 Update,
@@ -368,7 +342,7 @@ impl Plugin for ViewPlugin {
                     place_camera,
                     draw_markers,
                     show_training_world,
-                    fit_viewport,
+                    super::resolution::fit_view,
                 )
                     .chain(),
             );
