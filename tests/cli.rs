@@ -115,3 +115,47 @@ fn objects_lists_every_object_file() {
         assert!(text.contains(&stem), "{stem} missing from:\n{text}");
     }
 }
+
+#[test]
+fn a_novelty_run_that_cannot_give_a_result_is_one_line_before_any_training() {
+    let logs =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
+    assert!(
+        logs.is_dir(),
+        "this test reads the VoxSim logs in {} (CI always has them)",
+        logs.display()
+    );
+    let ds = tmp("voxsim");
+    let o = stackplay(&[
+        "import-voxsim",
+        logs.to_str().expect("utf8"),
+        "--prefix",
+        "122521",
+        "--out",
+        ds.to_str().expect("utf8"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = tmp("novelty-out");
+    for (arg, says) in [
+        ("--reps=0", "0 repetitions of 500 epochs"),
+        ("--threshold=NaN", "threshold NaN"),
+        ("--threshold=-1", "threshold -1"),
+    ] {
+        let o = stackplay(&[
+            "novelty",
+            "--dataset",
+            ds.to_str().expect("utf8"),
+            "--known",
+            "cube,sphere",
+            arg,
+            "--quiet",
+            "--out",
+            out.to_str().expect("utf8"),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{arg} ran: {err}");
+        assert!(err.contains(says) && err.lines().count() == 1, "{err}");
+        assert!(!out.exists(), "{arg} wrote {}", out.display());
+    }
+    let _ = std::fs::remove_dir_all(ds);
+}

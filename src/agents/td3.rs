@@ -26,12 +26,14 @@ use crate::nn::{
 };
 
 /// Which member of the family: the two differ only in the defaults of [`Td3Config`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// Named `td3` and `ddpg` in files, on the command line and in window scripts alike.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Algorithm {
-    /// Twin critics, delayed actor updates, target policy smoothing.
+    /// Twin critics, delayed actor updates, target policy smoothing (the paper's text).
     Td3,
-    /// One critic, actor updated every step, no target smoothing.
+    /// One critic, actor updated every step, no target smoothing (what the reference
+    /// implementation ran).
     Ddpg,
 }
 

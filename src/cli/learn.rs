@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use stackplay::agents::stacking::{
     EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate,
     train_preset,
@@ -17,14 +17,6 @@ use stackplay::scene::Scene;
 use super::{Bar, Count, RerunArgs, scene_path};
 
 /// The learning algorithm.
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum AlgoArg {
-    /// Twin critics, delayed actor, target smoothing (the paper's text).
-    Td3,
-    /// One critic, no delay, no smoothing (what the reference implementation ran).
-    Ddpg,
-}
-
 /// Arguments of `stackplay train`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
@@ -35,7 +27,7 @@ pub struct TrainArgs {
     #[arg(long)]
     preset: String,
     #[arg(long, value_enum, default_value = "td3")]
-    algo: AlgoArg,
+    algo: Algorithm,
     /// Training timesteps [default: the preset's, 2000].
     #[arg(long)]
     steps: Option<u64>,
@@ -59,11 +51,7 @@ pub struct TrainArgs {
 /// Trains a policy for a scene preset, saving it (and a checkpoint on Ctrl-C).
 pub fn train(args: TrainArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
-    let algorithm = match args.algo {
-        AlgoArg::Td3 => Algorithm::Td3,
-        AlgoArg::Ddpg => Algorithm::Ddpg,
-    };
-    let plan = TrainPlan::new(&scene, &args.preset, algorithm, args.steps)?;
+    let plan = TrainPlan::new(&scene, &args.preset, args.algo, args.steps)?;
     let recorder = args.rerun.open("stackplay train")?;
     let hooks = stackplay::recording::hooks(recorder.as_ref(), RecContext::Train);
     let stop = StopSignal::ctrl_c()?;

@@ -71,7 +71,7 @@ fn apply(world: &mut World, command: UiCommand) {
         UiCommand::Shadows(on) => super::view::set_shadows(world, on),
         UiCommand::RenderScale(s) => match super::resolution::RenderScale::new(s) {
             Ok(scale) => world.insert_resource(scale),
-            Err(e) => hint(world, &e),
+            Err(e) => hint(world, e.to_string()),
         },
         UiCommand::SaveAttempts(dir) => {
             let result = world

@@ -11,6 +11,11 @@ use bevy::window::{PrimaryWindow, WindowRef};
 
 use super::view::SceneRect;
 
+/// A render scale outside [`RenderScale::MIN`, 1].
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("render scale {0}: expected a number from {min} to 1", min = RenderScale::MIN)]
+pub struct BadRenderScale(pub f32);
+
 /// Fraction of the window's resolution the 3D view is drawn at, in [`RenderScale::MIN`, 1].
 #[derive(Resource, Debug, Clone, Copy, PartialEq)]
 pub struct RenderScale(f32);
@@ -20,14 +25,11 @@ impl RenderScale {
     pub const MIN: f32 = 0.25;
 
     /// A scale; errors outside [`Self::MIN`, 1] (and on NaN).
-    pub fn new(scale: f32) -> Result<Self, String> {
+    pub fn new(scale: f32) -> Result<Self, BadRenderScale> {
         if (Self::MIN..=1.0).contains(&scale) {
             Ok(Self(scale))
         } else {
-            Err(format!(
-                "render scale {scale}: expected a number from {} to 1",
-                Self::MIN
-            ))
+            Err(BadRenderScale(scale))
         }
     }
 

@@ -186,6 +186,30 @@ impl ExperimentSpec {
             keep_embeddings: false,
         }
     }
+
+    /// Errors on settings that cannot give a result: no repetitions or epochs, or a
+    /// threshold that is not a finite number >= 0.
+    pub fn validate(&self) -> Result<(), NoveltyError> {
+        let bad = |what: String| {
+            Err(NoveltyError::Spec {
+                name: self.name.clone(),
+                what,
+            })
+        };
+        if self.reps == 0 || self.epochs == 0 {
+            return bad(format!(
+                "{} repetitions of {} epochs: both must be at least 1",
+                self.reps, self.epochs
+            ));
+        }
+        if !(self.threshold.is_finite() && self.threshold >= 0.0) {
+            return bad(format!(
+                "threshold {}: expected a finite number >= 0",
+                self.threshold
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Experiment errors.
@@ -220,6 +244,9 @@ pub enum NoveltyError {
     /// The thread pool could not be built.
     #[error("thread pool: {0}")]
     Threads(String),
+    /// Settings that cannot give a result (see [`ExperimentSpec::validate`]).
+    #[error("experiment {name}: {what}")]
+    Spec { name: String, what: String },
     /// The observer asked to stop; nothing was written.
     #[error("stopped on request")]
     Stopped,
@@ -442,6 +469,7 @@ struct Prepared {
 }
 
 fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError> {
+    spec.validate()?;
     let available = ds.object_names().join(", ");
     let mut known_idx = Vec::new();
     for k in &spec.known {
@@ -909,6 +937,8 @@ pub fn run_experiments(
     observer: &dyn Observer,
     mut each: impl FnMut(&ExperimentResult),
 ) -> Result<Vec<ExperimentResult>, NoveltyError> {
+    // all checked before the first one runs for minutes
+    specs.iter().try_for_each(ExperimentSpec::validate)?;
     let mut results = Vec::with_capacity(specs.len());
     for spec in specs {
         let r = run_experiment(ds, spec, observer).map_err(|source| match source {

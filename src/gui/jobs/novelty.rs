@@ -151,8 +151,8 @@ fn view(spec: &ExperimentSpec) -> ExperimentView {
 /// Starts the novelty run `cmd`, writing (with `out`) what `stackplay novelty --out` writes.
 pub fn start(jobs: &mut Jobs, cmd: &NoveltyCommand) -> Result<(), String> {
     let specs = specs(cmd)?;
-    if cmd.reps == 0 || cmd.epochs == 0 {
-        return Err("repetitions and epochs must be at least 1".to_owned());
+    for spec in &specs {
+        spec.validate().map_err(|e| e.to_string())?;
     }
     let feed = Arc::clone(&jobs.novelty);
     let recorder = jobs.recorder();

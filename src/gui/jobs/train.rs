@@ -185,11 +185,8 @@ fn copy_pose(
 }
 
 fn algorithm(name: &str) -> Result<Algorithm, String> {
-    match name {
-        "td3" => Ok(Algorithm::Td3),
-        "ddpg" => Ok(Algorithm::Ddpg),
-        other => Err(format!("unknown algorithm {other:?} (td3 | ddpg)")),
-    }
+    <Algorithm as clap::ValueEnum>::from_str(name, true)
+        .map_err(|_| format!("unknown algorithm {name:?} (td3 | ddpg)"))
 }
 
 /// Starts training `cmd` on `scene` (continuing the checkpoint in `cmd.out` with `resume`),
