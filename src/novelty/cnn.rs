@@ -2,10 +2,9 @@
 //! Conv1d(256 -> 128, kernel 4, stride 2) -> act -> flatten -> Linear 64 -> act ->
 //! Linear 64 -> act (the embedding) -> Linear classes.
 //!
-//! Forward and backward passes are written by hand on preallocated `f32` buffers, with the
-//! matrix products done by the `gemm` crate (candle's own matmul kernels): for this small
-//! network a general autograd graph costs more in allocation (page faults, zeroing) than
-//! the arithmetic does. Both convolutions are matrix products over their input windows:
+//! Forward and backward passes are written by hand on preallocated `f32` buffers with the
+//! network core [`crate::nn`] (gemm products, dense layers, activations, Adam, torch's
+//! init), which TD3 shares. Both convolutions are matrix products over their input windows:
 //! the first layer's windows are gathered once per training (each followed by a constant 1,
 //! so its bias is the last row of its matrix). The batch is stored position-major, so
 //! positions 2p, 2p + 1 of all episodes form one contiguous block "pair p"; as the second
