@@ -122,7 +122,7 @@ impl UiCommand {
 pub struct TrainCommand {
     /// A preset of the window's scene.
     pub preset: String,
-    /// `td3` or `ddpg` [td3].
+    /// `td3` or `ddpg` (default `td3`).
     #[serde(default = "td3")]
     pub algo: String,
     /// Training timesteps [the preset's].
@@ -146,7 +146,7 @@ pub struct EvalCommand {
     /// Objects [all the scene's themes].
     #[serde(default)]
     pub objects: Vec<String>,
-    /// Timesteps per object [1000].
+    /// Timesteps per object (default 1000).
     #[serde(default = "thousand")]
     pub steps: usize,
     #[serde(default)]
@@ -170,13 +170,13 @@ pub struct NoveltyCommand {
     /// A suite (a name in assets/suites/ or a file) instead of one experiment.
     #[serde(default)]
     pub suite: Option<String>,
-    /// `all` or `no-voxml` [all].
+    /// `all` or `no-voxml` (default `all`).
     #[serde(default = "all")]
     pub features: String,
-    /// Repetitions [10].
+    /// Repetitions (default 10).
     #[serde(default = "ten")]
     pub reps: usize,
-    /// Threshold T [25].
+    /// Threshold T (default 25).
     #[serde(default = "twenty_five")]
     pub threshold: f64,
     /// `reference`, `paper` or `robust` [reference].
@@ -184,10 +184,10 @@ pub struct NoveltyCommand {
     pub protocol: String,
     #[serde(default)]
     pub seed: u64,
-    /// Training epochs [500].
+    /// Training epochs (default 500).
     #[serde(default = "five_hundred")]
     pub epochs: usize,
-    /// Where the results and embeddings are written [nowhere].
+    /// Where the results and embeddings are written (default: nowhere).
     #[serde(default)]
     pub out: Option<String>,
 }
