@@ -577,9 +577,7 @@ impl Td3 {
             actor_loss,
         })
     }
-}
 
-impl Td3 {
     /// One actor step through the first critic; returns the actor loss.
     fn actor_step(&mut self, batch: &Batch) -> f32 {
         let rows = batch.reward.len();
