@@ -41,6 +41,9 @@ pub enum Report<'a> {
         epochs: usize,
         /// Mean training loss of the epoch.
         loss: f32,
+        /// Epochs of the budget this report accounts for: 1, or the rest of `epochs` when
+        /// the training ends early after this epoch (`until_loss`), so progress adds up.
+        units: usize,
     },
     /// A novelty repetition finished: its verdicts and embeddings.
     NoveltyRep(&'a crate::novelty::experiment::RepReport<'a>),

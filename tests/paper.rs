@@ -145,6 +145,12 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
             .expect("err")
             < 30.0
     );
+    assert_eq!(
+        v["until_loss"].as_f64(),
+        Some(0.001),
+        "the study file's loss target"
+    );
+    let budget = v["epochs"].as_u64().expect("epochs");
     for d in ["accurate", "imprecise"] {
         let ds = &v["datasets"][d];
         keys(&ds["cca"], &["objects", "first"], d);
@@ -177,6 +183,18 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
                 e["mean_accuracy"].as_f64().expect("m"),
             );
             assert!((a - b).abs() < 1e-12, "{d} {name}: sweep {a} vs run {b}");
+            // the study's classifiers stop at its loss target, within the epoch budget
+            let epochs: Vec<u64> = e["epochs_per_rep"]
+                .as_array()
+                .expect("epochs_per_rep")
+                .iter()
+                .map(|x| x.as_u64().expect("epochs"))
+                .collect();
+            assert_eq!(epochs.len() as u64, v["reps"].as_u64().expect("reps"));
+            assert!(
+                epochs.iter().all(|&n| n >= 1 && n <= budget) && epochs.iter().any(|&n| n < budget),
+                "{d} {name}: epochs {epochs:?}, budget {budget}"
+            );
         }
     }
     for (key, value) in recompute(&v["datasets"]["imprecise"]["experiments"]) {

@@ -90,11 +90,16 @@ impl stackplay::observe::Observer for Bar {
                     ));
                 }
             }
-            (Count::Epochs, Report::CnnEpoch { experiment, .. }) => {
+            (
+                Count::Epochs,
+                Report::CnnEpoch {
+                    experiment, units, ..
+                },
+            ) => {
                 if self.bar.prefix() != format!("exp {experiment}") {
                     self.bar.set_prefix(format!("exp {experiment}"));
                 }
-                self.bar.inc(1);
+                self.bar.inc(*units as u64);
             }
             _ => {}
         }

@@ -158,9 +158,13 @@ pub struct NoveltyArgs {
     /// Seed of the repetitions.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Training epochs.
+    /// Training epochs: the most each repetition trains.
     #[arg(long, default_value_t = 500)]
     pub epochs: usize,
+    /// End each repetition's training after the first epoch whose mean loss is at or below
+    /// this (default: train all epochs, as the notebooks did).
+    #[arg(long, value_name = "LOSS")]
+    pub until_loss: Option<f32>,
     /// Threads (0 = all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
@@ -193,6 +197,7 @@ impl NoveltyArgs {
         base.batch = self.batch;
         base.seed = self.seed;
         base.epochs = self.epochs;
+        base.until_loss = self.until_loss;
         base.threads = self.threads;
         base.keep_embeddings = self.out.is_some();
         base.scored = (!self.scored.is_empty()).then(|| self.scored.clone());
@@ -238,6 +243,13 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
         r.batch,
         r.seed
     );
+    if r.epochs_per_rep.iter().any(|&e| e != r.epochs) {
+        let _ = writeln!(
+            s,
+            "  epochs trained per repetition (until the loss reached the target; at most {}): {:?}",
+            r.epochs, r.epochs_per_rep
+        );
+    }
     if !r.degenerate.is_empty() {
         let remedy = if r.protocol == Protocol::Robust {
             "the robust remedy applied"

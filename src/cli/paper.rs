@@ -55,7 +55,8 @@ impl Observer for StageBars {
                 *bar = super::progress(*units, self.quiet, name);
             }
             Report::TrainStep { info, .. } => bar.set_position(info.step),
-            Report::Attempt { .. } | Report::CnnEpoch { .. } => bar.inc(1),
+            Report::Attempt { .. } => bar.inc(1),
+            Report::CnnEpoch { units, .. } => bar.inc(*units as u64),
             _ => {}
         }
     }

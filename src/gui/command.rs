@@ -184,9 +184,13 @@ pub struct NoveltyCommand {
     pub protocol: String,
     #[serde(default)]
     pub seed: u64,
-    /// Training epochs (default 500).
+    /// Training epochs (default 500): the most each repetition trains.
     #[serde(default = "five_hundred")]
     pub epochs: usize,
+    /// Ends each repetition's training once an epoch's mean loss is at or below this
+    /// (default: every epoch).
+    #[serde(default)]
+    pub until_loss: Option<f32>,
     /// Where the results and embeddings are written (default: nowhere).
     #[serde(default)]
     pub out: Option<String>,

@@ -328,6 +328,9 @@ pub struct TrainConfig {
     pub shuffle: bool,
     /// Adam's learning rate, betas and epsilon.
     pub adam: AdamConfig,
+    /// Ends training after the first epoch whose mean loss is at or below this (the
+    /// classifier fits its training set), before `epochs`; `None` trains every epoch.
+    pub until_loss: Option<f32>,
 }
 
 impl Default for TrainConfig {
@@ -338,6 +341,7 @@ impl Default for TrainConfig {
             batch_size: 100,
             shuffle: false,
             adam: AdamConfig::default(),
+            until_loss: None,
         }
     }
 }
@@ -628,6 +632,7 @@ impl Cnn {
 
     /// Trains with Adam (no weight decay) and mean cross-entropy on `labels` (class indices),
     /// calling `on_epoch(epoch, mean loss)` after each epoch; `seed` drives shuffling only.
+    /// Returns each epoch's mean loss (fewer than `cfg.epochs` when `cfg.until_loss` ended it).
     pub fn train(
         &mut self,
         x: &Encoded,
@@ -688,6 +693,9 @@ impl Cnn {
             let mean = loss_sum / batches as f32;
             trace.push(mean);
             on_epoch(epoch, mean);
+            if cfg.until_loss.is_some_and(|stop| mean <= stop) {
+                break;
+            }
         }
         Ok(trace)
     }
@@ -953,6 +961,7 @@ mod tests {
             batch_size: 10,
             shuffle: true,
             adam: AdamConfig::default(),
+            until_loss: None,
         };
         for act in [Activation::Tanh, Activation::Relu] {
             let mut net = Cnn::new(s, act, 3).expect("net");
@@ -960,6 +969,46 @@ mod tests {
             assert!(trace[29] < trace[0] * 0.5, "{act:?}: {trace:?}");
             assert_eq!(net.predict(&x).expect("predict"), labels);
         }
+    }
+
+    #[test]
+    fn training_until_a_loss_ends_after_the_first_epoch_that_reaches_it() {
+        let s = CnnShape::new(190, 19, 2).expect("shape");
+        let x = encoded(40, 190, 0);
+        let labels: Vec<u32> = (0..40).map(|i| u32::from(i >= 20)).collect();
+        let run = |until_loss: Option<f32>| {
+            let cfg = TrainConfig {
+                epochs: 40,
+                batch_size: 10,
+                shuffle: true,
+                until_loss,
+                ..TrainConfig::default()
+            };
+            let mut net = Cnn::new(s, Activation::Tanh, 2).expect("net");
+            let trace = net.train(&x, &labels, &cfg, 2, |_, _| {}).expect("train");
+            (trace, net.flat_weights().expect("weights"))
+        };
+        let (full, _) = run(None);
+        assert_eq!(full.len(), 40);
+        // a target that epoch k (a new lowest loss, k >= 5) is the first to reach
+        let k = (5..40)
+            .find(|&k| full[..k].iter().all(|&l| l > full[k]))
+            .expect("the loss falls");
+        let (short, weights) = run(Some(full[k]));
+        assert_eq!(
+            short,
+            full[..=k],
+            "the early stop must be the full run's prefix"
+        );
+        let cfg_k = TrainConfig {
+            epochs: k + 1,
+            batch_size: 10,
+            shuffle: true,
+            ..TrainConfig::default()
+        };
+        let mut net = Cnn::new(s, Activation::Tanh, 2).expect("net");
+        net.train(&x, &labels, &cfg_k, 2, |_, _| {}).expect("train");
+        assert_eq!(net.flat_weights().expect("weights"), weights);
     }
 
     #[test]

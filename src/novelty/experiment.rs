@@ -75,6 +75,7 @@ impl Protocol {
                 batch_size: 10,
                 shuffle: true,
                 adam: AdamConfig::default(),
+                until_loss: None,
             },
         }
     }
@@ -156,8 +157,11 @@ pub struct ExperimentSpec {
     pub batch: BatchPolicy,
     /// Seed from which each repetition's seed is derived.
     pub seed: u64,
-    /// Training epochs (500).
+    /// Training epochs (500): the most each repetition trains.
     pub epochs: usize,
+    /// Ends a repetition's training after the first epoch whose mean loss is at or below
+    /// this (`None`, the default: every one of `epochs`).
+    pub until_loss: Option<f32>,
     /// Objects averaged into `mean_accuracy` (`None`: every object of the dataset).
     pub scored: Option<Vec<String>>,
     /// Threads (0 = all cores); repetitions run in parallel on them.
@@ -181,6 +185,7 @@ impl ExperimentSpec {
             batch: BatchPolicy::All,
             seed: 0,
             epochs: 500,
+            until_loss: None,
             scored: None,
             threads: 0,
             keep_embeddings: false,
@@ -200,6 +205,11 @@ impl ExperimentSpec {
             return bad(format!(
                 "{} repetitions of {} epochs: both must be at least 1",
                 self.reps, self.epochs
+            ));
+        }
+        if let Some(l) = self.until_loss.filter(|l| !(l.is_finite() && *l > 0.0)) {
+            return bad(format!(
+                "training until loss {l}: expected a finite number > 0"
             ));
         }
         if !(self.threshold.is_finite() && self.threshold >= 0.0) {
@@ -365,6 +375,11 @@ pub struct ExperimentResult {
     pub dev_accuracy: f64,
     /// Dev-test accuracy per repetition.
     pub dev_accuracy_per_rep: Vec<f64>,
+    /// The most epochs a repetition trains.
+    pub epochs: usize,
+    /// Epochs each repetition trained (fewer than the spec's `epochs` where `until_loss`
+    /// ended its training).
+    pub epochs_per_rep: Vec<usize>,
     /// Dev-test confusion matrix summed over repetitions.
     pub confusion: Confusion,
     /// Known classes that were degenerate (no spread or no outliers) in some repetition,
@@ -445,6 +460,7 @@ pub struct RepReport<'a> {
 }
 
 struct RepOutcome {
+    epochs: usize,
     dev_correct: usize,
     dev_total: usize,
     confusion: Vec<Vec<usize>>,
@@ -591,21 +607,21 @@ fn run_rep(
     let seed = crate::seeds::episode_seed(spec.seed, rep as u64);
     let classes = p.known_idx.len();
     let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
-    cnn.train(
-        &p.train,
-        &p.labels,
-        &spec.protocol.train_config(spec.epochs),
-        seed,
-        |epoch, loss| {
-            observer.report(&Report::CnnEpoch {
-                experiment: &spec.name,
-                rep,
-                epoch,
-                epochs: spec.epochs,
-                loss,
-            })
-        },
-    )?;
+    let cfg = TrainConfig {
+        until_loss: spec.until_loss,
+        ..spec.protocol.train_config(spec.epochs)
+    };
+    let ends = |loss: f32| cfg.until_loss.is_some_and(|stop| loss <= stop);
+    let trace = cnn.train(&p.train, &p.labels, &cfg, seed, |epoch, loss| {
+        observer.report(&Report::CnnEpoch {
+            experiment: &spec.name,
+            rep,
+            epoch,
+            epochs: spec.epochs,
+            loss,
+            units: if ends(loss) { spec.epochs - epoch } else { 1 },
+        })
+    })?;
     // dev-test
     let dev_pred = cnn.predict(&p.dev)?;
     let mut confusion = vec![vec![0usize; classes]; classes];
@@ -699,6 +715,7 @@ fn run_rep(
         }
     }
     let mut outcome = RepOutcome {
+        epochs: trace.len(),
         dev_correct,
         dev_total: dev_pred.len(),
         confusion,
@@ -917,6 +934,8 @@ pub fn run_experiment(
             .iter()
             .map(|r| r.dev_correct as f64 / r.dev_total.max(1) as f64)
             .collect(),
+        epochs: spec.epochs,
+        epochs_per_rep: outcomes.iter().map(|r| r.epochs).collect(),
         degenerate: degenerate_classes(&outcomes, &classes),
         confusion: Confusion { classes, counts },
         ood,

@@ -98,6 +98,13 @@ pub struct StudyFile {
     pub suite: PathBuf,
     /// Novelty repetitions.
     pub reps: usize,
+    /// Classifier epochs: the most each repetition trains (the notebooks' 500).
+    pub epochs: usize,
+    /// On our datasets, a repetition's training ends after the first epoch whose mean loss
+    /// is at or below this (absent: every epoch). The VoxSim logs always train every epoch,
+    /// as the notebooks did.
+    #[serde(default)]
+    pub until_loss: Option<f32>,
     /// Threshold T.
     pub threshold: f64,
     /// Novelty protocol on our datasets.
@@ -159,6 +166,7 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
     let sizes = [
         ("timesteps", f.timesteps),
         ("reps", f.reps),
+        ("epochs", f.epochs),
         ("check_episodes", f.check_episodes as usize),
         ("quick.timesteps", f.quick.timesteps),
         ("quick.reps", f.quick.reps),
@@ -169,6 +177,9 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
         if v == 0 {
             return bad(field, "must be at least 1".to_owned());
         }
+    }
+    if let Some(l) = f.until_loss.filter(|l| !(l.is_finite() && *l > 0.0)) {
+        return bad("until_loss", format!("{l} is not a loss above 0"));
     }
     if !f.threshold.is_finite() || f.threshold < 0.0 {
         return bad("threshold", format!("{} is not a threshold", f.threshold));

@@ -22,10 +22,17 @@ pub fn markdown(o: &Outputs, figures: &[Figure]) -> String {
     );
     let _ = writeln!(
         m,
-        "Seed {}, {} novelty repetitions, threshold T = {}{}; {:.0} s in all. Every number is in `summary.json`.\n",
+        "Seed {}, {} novelty repetitions, threshold T = {}, classifiers trained {}{}; {:.0} s in all. Every number is in `summary.json`.\n",
         s.seed,
         s.reps,
         s.threshold,
+        match s.until_loss {
+            Some(l) => format!(
+                "until their mean loss reaches {l} (at most {} epochs; imported VoxSim logs train every epoch, as the notebooks did)",
+                s.epochs
+            ),
+            None => format!("{} epochs", s.epochs),
+        },
         if s.quick {
             ", reduced sizes (`--quick`)"
         } else {
@@ -171,12 +178,12 @@ fn novelty(m: &mut String, name: &str, d: &DatasetSummary, scored: &[String]) {
     let objects = scored.to_vec();
     let _ = writeln!(
         m,
-        "| exp | known | features | {} | mean (notebook) | 95% CI | dev-test | degenerate |",
+        "| exp | known | features | {} | mean (notebook) | 95% CI | dev-test | epochs | degenerate |",
         objects.join(" | ")
     );
     let _ = writeln!(
         m,
-        "|---|---|---|{}---|---|---|---|",
+        "|---|---|---|{}---|---|---|---|---|",
         "---|".repeat(objects.len())
     );
     let (mut within, mut cells, mut off) = (0, 0, Vec::new());
@@ -205,7 +212,7 @@ fn novelty(m: &mut String, name: &str, d: &DatasetSummary, scored: &[String]) {
             .map_or("-".to_owned(), |v| format!("{v:.2}"));
         let _ = writeln!(
             m,
-            "| {exp} | {} | {} | {} | {:.2} ({nb}) | [{:.2}, {:.2}] | {:.3} | {} |",
+            "| {exp} | {} | {} | {} | {:.2} ({nb}) | [{:.2}, {:.2}] | {:.3} | {:.0} | {} |",
             e.known.join(", "),
             e.features.name(),
             row.join(" | "),
@@ -213,6 +220,7 @@ fn novelty(m: &mut String, name: &str, d: &DatasetSummary, scored: &[String]) {
             e.ci95[0],
             e.ci95[1],
             e.dev_accuracy,
+            mean_epochs(&e.epochs_per_rep),
             e.degenerate.join(", ")
         );
     }
@@ -226,6 +234,11 @@ fn novelty(m: &mut String, name: &str, d: &DatasetSummary, scored: &[String]) {
         }
     );
     ood(m, d);
+}
+
+/// Mean epochs the repetitions trained (0 for none).
+fn mean_epochs(per_rep: &[usize]) -> f64 {
+    per_rep.iter().sum::<usize>() as f64 / per_rep.len().max(1) as f64
 }
 
 fn ood(m: &mut String, d: &DatasetSummary) {

@@ -141,7 +141,7 @@ fn sizes(study: &Study, opts: &StudyOptions) -> Sizes {
             train_steps: None,
             timesteps: f.timesteps,
             reps: f.reps,
-            epochs: 500,
+            epochs: f.epochs,
         }
     };
     Sizes {
@@ -187,6 +187,7 @@ fn stages(
         let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
         t.reps = sz.reps;
         t.epochs = sz.epochs;
+        t.until_loss = study.file.until_loss;
         t.threshold = study.file.threshold;
         t.seed = opts.seed;
         t
@@ -202,8 +203,11 @@ fn stages(
         runs.push((name.as_str(), ds, study.file.voxsim_protocol, source));
     }
     for (name, ds, protocol, source) in runs {
+        // the VoxSim logs are run as the notebooks ran them: every epoch
+        let voxsim_run = voxsim.as_ref().is_some_and(|(v, ..)| v == name);
         let spec = ExperimentSpec {
             protocol,
+            until_loss: template.until_loss.filter(|_| !voxsim_run),
             ..template.clone()
         };
         let (s, r) = novelty(name, ds, &suite, &spec, recorder, observer)?;
@@ -247,6 +251,8 @@ fn stages(
         quick: opts.quick,
         reps: sz.reps,
         threshold: study.file.threshold,
+        epochs: sz.epochs,
+        until_loss: study.file.until_loss,
         policies,
         datasets: summaries,
         cca_average,

@@ -53,6 +53,8 @@ pub struct ExperimentSummary {
     pub ci95: [f64; 2],
     /// Dev-test accuracy.
     pub dev_accuracy: f64,
+    /// Epochs each repetition's classifier trained.
+    pub epochs_per_rep: Vec<usize>,
     /// Known classes that were degenerate in some repetition.
     pub degenerate: Vec<String>,
     /// OOD scores: AUROC and FPR at 95% TPR.
@@ -98,6 +100,7 @@ impl ExperimentSummary {
             mean_accuracy: r.mean_accuracy,
             ci95: [lo, hi],
             dev_accuracy: r.dev_accuracy,
+            epochs_per_rep: r.epochs_per_rep.clone(),
             degenerate: r.degenerate.clone(),
             ood: r
                 .ood
@@ -139,6 +142,10 @@ pub struct Summary {
     pub reps: usize,
     /// Threshold T.
     pub threshold: f64,
+    /// Classifier epochs at most.
+    pub epochs: usize,
+    /// The loss at which our datasets' classifiers stop training (none: every epoch).
+    pub until_loss: Option<f32>,
     /// Policies by name.
     pub policies: BTreeMap<String, PolicySummary>,
     /// Datasets by name.

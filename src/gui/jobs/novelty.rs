@@ -75,7 +75,7 @@ struct NoveltyObserver {
 impl Observer for NoveltyObserver {
     fn report(&self, report: &Report<'_>) {
         match report {
-            Report::CnnEpoch { .. } => super::read(&self.feed).epochs_done += 1,
+            Report::CnnEpoch { units, .. } => super::read(&self.feed).epochs_done += *units as u64,
             Report::NoveltyRep(r) => {
                 let values: Vec<f32> = r.embeddings.iter().flat_map(|e| e.values.clone()).collect();
                 let dim = r.embeddings.first().map_or(0, |e| e.values.len());
@@ -124,6 +124,7 @@ fn specs(cmd: &NoveltyCommand) -> Result<Vec<ExperimentSpec>, String> {
     base.protocol = protocol;
     base.seed = cmd.seed;
     base.epochs = cmd.epochs;
+    base.until_loss = cmd.until_loss;
     base.threads = super::worker_threads();
     base.keep_embeddings = true;
     match &cmd.suite {

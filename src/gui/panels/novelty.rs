@@ -31,6 +31,9 @@ pub struct Form {
     protocol: String,
     seed: u64,
     epochs: usize,
+    /// Whether training ends at `until_loss` (otherwise every epoch).
+    until_loss_on: bool,
+    until_loss: f32,
     out: String,
     voxsim: [String; 3],
     /// The experiment shown.
@@ -49,6 +52,8 @@ impl Default for Form {
             protocol: "reference".to_owned(),
             seed: 0,
             epochs: 500,
+            until_loss_on: false,
+            until_loss: 1e-3,
             out: String::new(),
             voxsim: [String::new(), String::new(), "datasets/voxsim".to_owned()],
             shown: 0,
@@ -69,6 +74,10 @@ impl Form {
         self.protocol = c.protocol.clone();
         self.seed = c.seed;
         self.epochs = c.epochs;
+        self.until_loss_on = c.until_loss.is_some();
+        if let Some(l) = c.until_loss {
+            self.until_loss = l;
+        }
         self.out = c.out.clone().unwrap_or_default();
     }
 
@@ -87,6 +96,7 @@ impl Form {
             protocol: self.protocol.clone(),
             seed: self.seed,
             epochs: self.epochs,
+            until_loss: self.until_loss_on.then_some(self.until_loss),
             out: (!self.out.trim().is_empty()).then(|| self.out.clone()),
         }
     }
@@ -195,6 +205,18 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
             ui.add(egui::DragValue::new(&mut f.seed));
             ui.label("epochs");
             ui.add(egui::DragValue::new(&mut f.epochs).range(1..=10_000));
+            ui.end_row();
+            ui.checkbox(&mut f.until_loss_on, "until loss")
+                .on_hover_text(
+                    "end each repetition's training once an epoch's mean loss reaches this",
+                );
+            ui.add_enabled(
+                f.until_loss_on,
+                egui::DragValue::new(&mut f.until_loss)
+                    .range(1e-6..=10.0)
+                    .speed(1e-4)
+                    .max_decimals(6),
+            );
             ui.end_row();
             ui.label("write to");
             ui.add(egui::TextEdit::singleline(&mut f.out).hint_text("(nowhere)"));

@@ -245,6 +245,7 @@ fn one_adam_step_matches_candles_adamw_without_weight_decay() {
             batch_size: 10,
             shuffle: false,
             adam,
+            until_loss: None,
         };
         net.train(&x, &y, &cfg, 0, |_, _| {}).expect("train");
         let params = candle_nn::ParamsAdamW {
