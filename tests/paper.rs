@@ -151,6 +151,7 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
         "the study file's loss target"
     );
     let budget = v["epochs"].as_u64().expect("epochs");
+    let mut stopped_early = 0;
     for d in ["accurate", "imprecise"] {
         let ds = &v["datasets"][d];
         keys(&ds["cca"], &["objects", "first"], d);
@@ -192,11 +193,14 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
                 .collect();
             assert_eq!(epochs.len() as u64, v["reps"].as_u64().expect("reps"));
             assert!(
-                epochs.iter().all(|&n| n >= 1 && n <= budget) && epochs.iter().any(|&n| n < budget),
+                epochs.iter().all(|&n| n >= 1 && n <= budget),
                 "{d} {name}: epochs {epochs:?}, budget {budget}"
             );
+            stopped_early += epochs.iter().filter(|&&n| n < budget).count();
         }
     }
+    // (a pair of classes as alike as cube and cylinder may need the whole budget)
+    assert!(stopped_early > 0, "no classifier reached the loss target");
     for (key, value) in recompute(&v["datasets"]["imprecise"]["experiments"]) {
         assert_eq!(
             v["findings"][key], value,

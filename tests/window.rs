@@ -185,8 +185,11 @@ fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
 
 #[test]
 fn at_half_resolution_the_view_shows_the_scene_and_clicks_land_where_they_did() {
+    // the clicks wait for the panels' layout to settle (egui's animations run on wall
+    // time, so on a loaded machine the first frames' view rectangle can still move)
     let script = r#"[
         SelectObject("cube"),
+        WaitFrames(30),
         ClickScreen(640.0, 400.0),
         ClickScreen(900.0, 430.0),
         ClickScreen(700.0, 300.0),
