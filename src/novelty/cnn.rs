@@ -333,6 +333,18 @@ pub struct TrainConfig {
     pub until_loss: Option<f32>,
 }
 
+impl TrainConfig {
+    /// Whether an epoch of mean loss `loss` ends the training (`until_loss` reached).
+    pub fn stops_at(&self, loss: f32) -> bool {
+        self.until_loss.is_some_and(|stop| loss <= stop)
+    }
+}
+
+/// Whether `loss` can be a target for [`TrainConfig::until_loss`]: finite and above 0.
+pub fn valid_loss_target(loss: f32) -> bool {
+    loss.is_finite() && loss > 0.0
+}
+
 impl Default for TrainConfig {
     /// The reference: 500 epochs, batches of 100 in order, lr 1e-3.
     fn default() -> Self {
@@ -693,7 +705,7 @@ impl Cnn {
             let mean = loss_sum / batches as f32;
             trace.push(mean);
             on_epoch(epoch, mean);
-            if cfg.until_loss.is_some_and(|stop| mean <= stop) {
+            if cfg.stops_at(mean) {
                 break;
             }
         }

@@ -13,6 +13,7 @@ use serde::{Serialize, Serializer, ser::SerializeMap};
 
 use super::cnn::{
     Activation, AdamConfig, Cnn, CnnError, CnnShape, HIDDEN, Outputs, TrainConfig, argmax_rows,
+    valid_loss_target,
 };
 use super::detect::{Judgement, NoveltyParams, judge_with_floor, majority};
 use super::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episodes};
@@ -207,7 +208,7 @@ impl ExperimentSpec {
                 self.reps, self.epochs
             ));
         }
-        if let Some(l) = self.until_loss.filter(|l| !(l.is_finite() && *l > 0.0)) {
+        if let Some(l) = self.until_loss.filter(|&l| !valid_loss_target(l)) {
             return bad(format!(
                 "training until loss {l}: expected a finite number > 0"
             ));
@@ -611,7 +612,6 @@ fn run_rep(
         until_loss: spec.until_loss,
         ..spec.protocol.train_config(spec.epochs)
     };
-    let ends = |loss: f32| cfg.until_loss.is_some_and(|stop| loss <= stop);
     let trace = cnn.train(&p.train, &p.labels, &cfg, seed, |epoch, loss| {
         observer.report(&Report::CnnEpoch {
             experiment: &spec.name,
@@ -619,7 +619,11 @@ fn run_rep(
             epoch,
             epochs: spec.epochs,
             loss,
-            units: if ends(loss) { spec.epochs - epoch } else { 1 },
+            units: if cfg.stops_at(loss) {
+                spec.epochs - epoch
+            } else {
+                1
+            },
         })
     })?;
     // dev-test

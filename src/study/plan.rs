@@ -178,7 +178,10 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
             return bad(field, "must be at least 1".to_owned());
         }
     }
-    if let Some(l) = f.until_loss.filter(|l| !(l.is_finite() && *l > 0.0)) {
+    if let Some(l) = f
+        .until_loss
+        .filter(|&l| !crate::novelty::cnn::valid_loss_target(l))
+    {
         return bad("until_loss", format!("{l} is not a loss above 0"));
     }
     if !f.threshold.is_finite() || f.threshold < 0.0 {

@@ -7,6 +7,7 @@ use super::figures::Figure;
 use super::plan::PairTable;
 use super::run::Outputs;
 use super::summary::DatasetSummary;
+use crate::analysis::stats::mean;
 
 /// Cells of ours and the paper's count as agreeing within this difference (the notebooks'
 /// own accuracies move by about 0.2 from run to run).
@@ -220,7 +221,12 @@ fn novelty(m: &mut String, name: &str, d: &DatasetSummary, scored: &[String]) {
             e.ci95[0],
             e.ci95[1],
             e.dev_accuracy,
-            mean_epochs(&e.epochs_per_rep),
+            mean(
+                &e.epochs_per_rep
+                    .iter()
+                    .map(|&n| n as f64)
+                    .collect::<Vec<_>>()
+            ),
             e.degenerate.join(", ")
         );
     }
@@ -234,11 +240,6 @@ fn novelty(m: &mut String, name: &str, d: &DatasetSummary, scored: &[String]) {
         }
     );
     ood(m, d);
-}
-
-/// Mean epochs the repetitions trained (0 for none).
-fn mean_epochs(per_rep: &[usize]) -> f64 {
-    per_rep.iter().sum::<usize>() as f64 / per_rep.len().max(1) as f64
 }
 
 fn ood(m: &mut String, d: &DatasetSummary) {

@@ -187,27 +187,34 @@ fn stages(
         let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
         t.reps = sz.reps;
         t.epochs = sz.epochs;
-        t.until_loss = study.file.until_loss;
         t.threshold = study.file.threshold;
         t.seed = opts.seed;
         t
     };
     let mut summaries = BTreeMap::new();
     let mut results = Vec::new();
-    let mut runs: Vec<(&str, &Dataset, Protocol, String)> = datasets
+    let mut runs: Vec<(&str, &Dataset, Protocol, Option<f32>, String)> = datasets
         .iter()
-        .map(|(n, d)| (n.as_str(), d, study.file.protocol, format!("policy {n}")))
+        .map(|(n, d)| {
+            let source = format!("policy {n}");
+            (
+                n.as_str(),
+                d,
+                study.file.protocol,
+                study.file.until_loss,
+                source,
+            )
+        })
         .collect();
     if let Some((name, ds, dir)) = &voxsim {
         let source = format!("VoxSim logs {}", dir.display());
-        runs.push((name.as_str(), ds, study.file.voxsim_protocol, source));
+        // run as the notebooks ran them: every epoch
+        runs.push((name.as_str(), ds, study.file.voxsim_protocol, None, source));
     }
-    for (name, ds, protocol, source) in runs {
-        // the VoxSim logs are run as the notebooks ran them: every epoch
-        let voxsim_run = voxsim.as_ref().is_some_and(|(v, ..)| v == name);
+    for (name, ds, protocol, until_loss, source) in runs {
         let spec = ExperimentSpec {
             protocol,
-            until_loss: template.until_loss.filter(|_| !voxsim_run),
+            until_loss,
             ..template.clone()
         };
         let (s, r) = novelty(name, ds, &suite, &spec, recorder, observer)?;
