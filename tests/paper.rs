@@ -147,8 +147,8 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
     );
     assert_eq!(
         v["until_loss"].as_f64(),
-        Some(0.001),
-        "the study file's loss target"
+        Some(0.01),
+        "the loss target of the study file's quick sizes"
     );
     let budget = v["epochs"].as_u64().expect("epochs");
     let mut stopped_early = 0;

@@ -37,6 +37,10 @@ pub struct QuickSizes {
     pub reps: usize,
     /// Classifier epochs.
     pub epochs: usize,
+    /// The classifiers' loss target of the quick run (absent: the study's `until_loss`): a
+    /// first look may stop sooner than the full run.
+    #[serde(default)]
+    pub until_loss: Option<f32>,
 }
 
 /// How a finding is judged from an experiment suite's accuracies.
@@ -178,11 +182,13 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
             return bad(field, "must be at least 1".to_owned());
         }
     }
-    if let Some(l) = f
-        .until_loss
-        .filter(|&l| !crate::novelty::cnn::valid_loss_target(l))
-    {
-        return bad("until_loss", format!("{l} is not a loss above 0"));
+    for (field, target) in [
+        ("until_loss", f.until_loss),
+        ("quick.until_loss", f.quick.until_loss),
+    ] {
+        if let Some(l) = target.filter(|&l| !crate::novelty::cnn::valid_loss_target(l)) {
+            return bad(field, format!("{l} is not a loss above 0"));
+        }
     }
     if !f.threshold.is_finite() || f.threshold < 0.0 {
         return bad("threshold", format!("{} is not a threshold", f.threshold));
@@ -226,18 +232,33 @@ mod tests {
         assert_eq!(s.file.paper_cca.get("cube", "cube"), Some(1.0));
     }
 
-    #[test]
-    fn a_study_with_unsorted_thresholds_is_refused_with_the_field_named() {
+    /// The error of loading the shipped study with `from` replaced by `to`.
+    fn load_error(from: &str, to: &str, name: &str) -> String {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         let text = std::fs::read_to_string(root.join(DEFAULT_STUDY)).expect("read");
-        let broken = text.replacen("sweep: [1.0, 2.0", "sweep: [2.0, 1.0", 1);
-        assert_ne!(text, broken);
-        let dir = std::env::temp_dir().join(format!("study-test-{}", std::process::id()));
+        let broken = text.replacen(from, to, 1);
+        assert_ne!(text, broken, "{from:?} is not in the study");
+        let dir = std::env::temp_dir().join(format!("study-test-{name}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("dir");
         let path = dir.join("broken.ron");
         std::fs::write(&path, broken).expect("write");
-        let e = Study::load(&path).expect_err("unsorted").to_string();
-        assert!(e.contains("`sweep`") && e.contains("ascending"), "{e}");
+        let e = Study::load(&path).expect_err("a broken study").to_string();
         let _ = std::fs::remove_dir_all(&dir);
+        e
+    }
+
+    #[test]
+    fn a_study_with_unsorted_thresholds_is_refused_with_the_field_named() {
+        let e = load_error("sweep: [1.0, 2.0", "sweep: [2.0, 1.0", "sweep");
+        assert!(e.contains("`sweep`") && e.contains("ascending"), "{e}");
+    }
+
+    #[test]
+    fn a_quick_loss_target_of_zero_is_refused_with_the_field_named() {
+        let e = load_error("until_loss: Some(0.01)", "until_loss: Some(0.0)", "quick");
+        assert!(
+            e.contains("`quick.until_loss`") && e.contains("not a loss"),
+            "{e}"
+        );
     }
 }

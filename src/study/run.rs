@@ -51,6 +51,8 @@ struct Sizes {
     timesteps: usize,
     reps: usize,
     epochs: usize,
+    /// The classifiers' loss target on our datasets.
+    until_loss: Option<f32>,
 }
 
 /// What the stages produce, for the report and its figures.
@@ -135,6 +137,7 @@ fn sizes(study: &Study, opts: &StudyOptions) -> Sizes {
             timesteps: f.quick.timesteps,
             reps: f.quick.reps,
             epochs: f.quick.epochs,
+            until_loss: f.quick.until_loss.or(f.until_loss),
         }
     } else {
         Sizes {
@@ -142,6 +145,7 @@ fn sizes(study: &Study, opts: &StudyOptions) -> Sizes {
             timesteps: f.timesteps,
             reps: f.reps,
             epochs: f.epochs,
+            until_loss: f.until_loss,
         }
     };
     Sizes {
@@ -197,13 +201,7 @@ fn stages(
         .iter()
         .map(|(n, d)| {
             let source = format!("policy {n}");
-            (
-                n.as_str(),
-                d,
-                study.file.protocol,
-                study.file.until_loss,
-                source,
-            )
+            (n.as_str(), d, study.file.protocol, sz.until_loss, source)
         })
         .collect();
     if let Some((name, ds, dir)) = &voxsim {
@@ -259,7 +257,7 @@ fn stages(
         reps: sz.reps,
         threshold: study.file.threshold,
         epochs: sz.epochs,
-        until_loss: study.file.until_loss,
+        until_loss: sz.until_loss,
         policies,
         datasets: summaries,
         cca_average,
