@@ -91,7 +91,10 @@ fn attach_meshes(
                 material_of(&settings.destination),
             )
         } else if ground {
+            // nothing lies below the ground for it to shadow, and as a caster it would fill
+            // the whole shadow map every frame (a million depth pixels in software)
             commands.entity(e).insert((
+                bevy::light::NotShadowCaster,
                 Mesh3d(meshes.add(Cuboid::new(10.0, 1.0, 10.0))),
                 MeshMaterial3d(grounds.add(GroundMaterial {
                     colour: LinearRgba::from(Color::srgb(0.86, 0.89, 0.87)),
