@@ -44,7 +44,8 @@ pub enum UiCommand {
     EditScene(Box<crate::scene::SceneFile>),
     /// Save the session's physics, jitter and settle values as a scene file.
     SaveScene(String),
-    /// Save a screenshot of the window (PNG).
+    /// Save a screenshot of the window (PNG); in a script, once every render pipeline has
+    /// been compiled for a few frames.
     Screenshot(String),
     /// Do nothing for this many frames.
     WaitFrames(u32),

@@ -12,6 +12,8 @@ pub mod view;
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bevy::ecs::message::{MessageCursor, Messages};
 use bevy::prelude::*;
@@ -171,6 +173,35 @@ enum Wait {
 struct Script {
     queue: VecDeque<UiCommand>,
     wait: Option<Wait>,
+    /// Frames the next command (a screenshot) has waited for the pipelines.
+    held: u32,
+    /// Frames in a row with every pipeline compiled.
+    ready_frames: u32,
+}
+
+/// The most frames a screenshot waits for the pipelines (then it is taken anyway).
+const MAX_PIPELINE_WAIT: u32 = 600;
+/// Frames in a row with every pipeline compiled before a screenshot is taken: new
+/// pipelines are queued over the first frames (the panels', then the meshes').
+const READY_FRAMES: u32 = 5;
+
+/// Render pipelines not yet compiled, counted by the render world every frame (`usize::MAX`
+/// before any exists). A screenshot waits until there have been none for a few frames: on
+/// a loaded machine the ground's or the panels' pipeline can still be compiling many frames
+/// after they first appear, and the picture would lack them.
+#[derive(Resource, Clone, Default)]
+struct PipelinesCompiling(Arc<AtomicUsize>);
+
+fn count_compiling(
+    cache: Res<bevy::render::render_resource::PipelineCache>,
+    count: Res<PipelinesCompiling>,
+) {
+    let waiting = if cache.pipelines().next().is_none() {
+        usize::MAX
+    } else {
+        cache.waiting_pipelines().count()
+    };
+    count.0.store(waiting, Ordering::Relaxed);
 }
 
 fn modified(p: &Path) -> Option<std::time::SystemTime> {
@@ -179,9 +210,13 @@ fn modified(p: &Path) -> Option<std::time::SystemTime> {
 
 fn run_script(
     mut script: ResMut<Script>,
-    (session, jobs): (Res<Session>, Res<jobs::Jobs>),
+    (session, jobs, compiling): (Res<Session>, Res<jobs::Jobs>, Res<PipelinesCompiling>),
     mut out: MessageWriter<UiCommand>,
 ) {
+    script.ready_frames = match compiling.0.load(Ordering::Relaxed) {
+        0 => script.ready_frames.saturating_add(1),
+        _ => 0,
+    };
     if let Some(w) = &mut script.wait {
         let done = match w {
             Wait::Frames(n) => {
@@ -201,6 +236,12 @@ fn run_script(
         }
         script.wait = None;
     }
+    let shot_next = matches!(script.queue.front(), Some(UiCommand::Screenshot(_)));
+    if shot_next && script.ready_frames < READY_FRAMES && script.held < MAX_PIPELINE_WAIT {
+        script.held += 1;
+        return;
+    }
+    script.held = 0;
     let Some(next) = script.queue.pop_front() else {
         return;
     };
@@ -257,7 +298,7 @@ impl Plugin for WorkbenchPlugin {
             })
             .insert_resource(Script {
                 queue: o.script.iter().cloned().collect(),
-                wait: None,
+                ..default()
             })
             .init_resource::<panels::PanelState>()
             .init_resource::<jobs::Jobs>()
@@ -270,6 +311,14 @@ impl Plugin for WorkbenchPlugin {
             .add_systems(Update, (observe_cycle, jobs::poll_jobs).after(DriveSet))
             .add_systems(EguiPrimaryContextPass, panels::panels)
             .add_systems(Last, (count_frames, finish_on_exit).chain());
+        let compiling = PipelinesCompiling::default();
+        app.insert_resource(compiling.clone());
+        if let Some(render) = app.get_sub_app_mut(bevy::render::RenderApp) {
+            render.insert_resource(compiling).add_systems(
+                bevy::render::Render,
+                count_compiling.in_set(bevy::render::RenderSystems::Cleanup),
+            );
+        }
     }
 }
 
