@@ -189,8 +189,15 @@ const READY_FRAMES: u32 = 5;
 /// before any exists). A screenshot waits until there have been none for a few frames: on
 /// a loaded machine the ground's or the panels' pipeline can still be compiling many frames
 /// after they first appear, and the picture would lack them.
-#[derive(Resource, Clone, Default)]
+#[derive(Resource, Clone)]
 struct PipelinesCompiling(Arc<AtomicUsize>);
+
+impl Default for PipelinesCompiling {
+    /// Not ready until the render world has counted.
+    fn default() -> Self {
+        Self(Arc::new(AtomicUsize::new(usize::MAX)))
+    }
+}
 
 fn count_compiling(
     cache: Res<bevy::render::render_resource::PipelineCache>,
