@@ -4,6 +4,7 @@
 
 pub mod apply;
 pub mod command;
+mod egui_shader;
 pub mod jobs;
 pub mod panels;
 pub mod resolution;
@@ -102,6 +103,7 @@ impl Stats {
             "frames": self.frame_ms.len(),
             "frame_ms_median": pick(0.5),
             "frame_ms_p95": pick(0.95),
+            "frame_ms": self.frame_ms,
             "render_scale": world.resource::<resolution::RenderScale>().get(),
             "attempts": attempts,
             "jobs": world.resource::<jobs::Jobs>().records(),
@@ -288,6 +290,7 @@ impl Plugin for WorkbenchPlugin {
     fn build(&self, app: &mut App) {
         let o = &self.options;
         app.add_plugins(EguiPlugin::default())
+            .add_plugins(egui_shader::EguiShaderPlugin)
             .add_plugins(StackingPlugin {
                 settings: self.settings.clone(),
             })

@@ -4,9 +4,9 @@
 //! the free rect's size times the scale, which the panels paint stretched over that rect;
 //! at 1 it draws into the window directly, in the viewport the panels leave free.
 
-use bevy::camera::{ImageRenderTarget, RenderTarget, Viewport};
+use bevy::camera::{CameraOutputMode, ImageRenderTarget, RenderTarget, Viewport};
 use bevy::prelude::*;
-use bevy::render::render_resource::TextureFormat;
+use bevy::render::render_resource::{BlendState, TextureFormat};
 use bevy::window::{PrimaryWindow, WindowRef};
 
 use super::view::SceneRect;
@@ -62,21 +62,40 @@ pub struct SceneImage {
     pub texture: Option<bevy_egui::egui::TextureId>,
 }
 
+/// Sets how the panels' camera draws: over the 3D view where that draws into the window
+/// (scale 1), blended onto it from a cleared texture; where the panels cover the whole window
+/// (the scene image under them), neither cleared nor blended, which spares a software
+/// renderer two passes over every pixel.
+pub(super) fn set_panels_over_view(panels: &mut Camera, over_view: bool) {
+    panels.output_mode = CameraOutputMode::Write {
+        blend_state: over_view.then_some(BlendState::ALPHA_BLENDING),
+        clear_color: ClearColorConfig::None,
+    };
+    panels.clear_color = if over_view {
+        ClearColorConfig::Custom(Color::NONE)
+    } else {
+        ClearColorConfig::None
+    };
+}
+
 /// Fits the 3D camera's output to the rect the panels leave free, at the chosen scale.
 pub(super) fn fit_view(
     (rect, scale): (Res<SceneRect>, Res<RenderScale>),
     window: Single<&Window, With<PrimaryWindow>>,
     camera: Single<(&mut Camera, &mut RenderTarget), With<Camera3d>>,
+    panels: Single<&mut Camera, (With<bevy_egui::PrimaryEguiContext>, Without<Camera3d>)>,
     (mut shown, mut textures): (ResMut<SceneImage>, ResMut<bevy_egui::EguiUserTextures>),
     mut images: ResMut<Assets<Image>>,
 ) {
     let Some(r) = rect.0 else { return };
     let (mut cam, mut target) = camera.into_inner();
+    let mut panels = panels.into_inner();
     if scale.0 >= 1.0 {
         if let Some(old) = shown.image.take() {
             textures.remove_image(&old);
             shown.texture = None;
             *target = RenderTarget::Window(WindowRef::Primary);
+            set_panels_over_view(&mut panels, true);
         }
         return fit_window_viewport(r, &window, &mut cam);
     }
@@ -102,6 +121,7 @@ pub(super) fn fit_view(
         textures.remove_image(&old);
     }
     shown.texture = Some(textures.add_image(bevy_egui::EguiTextureHandle::Strong(handle.clone())));
+    set_panels_over_view(&mut panels, false);
     *target = RenderTarget::Image(ImageRenderTarget {
         handle,
         scale_factor: window.scale_factor() * scale.0,

@@ -147,20 +147,20 @@ fn setup_view(
     // The panels get a camera of their own over the whole window, so the 3D camera can draw
     // only the part they leave free (bevy_egui's side_panel example).
     egui.auto_create_primary_context = false;
+    // Its texture is HDR (16-bit float): lavapipe blends into it and copies it onto the window
+    // at about two thirds of the cost of an 8-bit sRGB one (no sRGB decoding and encoding).
+    let mut panels = Camera {
+        order: 1,
+        ..default()
+    };
+    super::resolution::set_panels_over_view(&mut panels, true);
     commands.spawn((
         bevy_egui::PrimaryEguiContext,
         Camera2d,
+        bevy::camera::Hdr,
         bevy::render::view::Msaa::Off,
         bevy::camera::visibility::RenderLayers::none(),
-        Camera {
-            order: 1,
-            output_mode: bevy::camera::CameraOutputMode::Write {
-                blend_state: Some(bevy::render::render_resource::BlendState::ALPHA_BLENDING),
-                clear_color: ClearColorConfig::None,
-            },
-            clear_color: ClearColorConfig::Custom(Color::NONE),
-            ..default()
-        },
+        panels,
     ));
     // Cheap enough for a software renderer: no MSAA, no tonemapping LUT, one shadow cascade
     // that covers only the table-top scene.
