@@ -116,13 +116,24 @@ impl Adam {
         Self { config, t, m, v }
     }
 
-    /// One step: every tensor of `params` moves against its gradient in `grads` (same order
-    /// and lengths as the moments; a shorter one is updated over the common length).
+    /// One step: every tensor of `params` moves against its gradient in `grads`.
+    ///
+    /// # Panics
+    /// When `params` and `grads` do not have the moments' shapes (the tensors' count and
+    /// lengths the optimiser was made for): a network and its optimiser out of step is a bug,
+    /// and updating part of a tensor would hide it.
     pub fn step<P, G>(&mut self, params: &mut [P], grads: &[G], par: Parallelism)
     where
         P: AsMut<[f32]>,
         G: AsRef<[f32]>,
     {
+        assert!(
+            params.len() == self.m.len() && grads.len() == self.m.len(),
+            "Adam: {} parameter and {} gradient tensors for {} moments",
+            params.len(),
+            grads.len(),
+            self.m.len()
+        );
         self.t += 1;
         let s = Step::new(&self.config, self.t);
         for (((p, g), m), v) in params
@@ -132,8 +143,34 @@ impl Adam {
             .zip(&mut self.v)
         {
             let (p, g) = (p.as_mut(), g.as_ref());
-            let n = p.len().min(g.len()).min(m.len()).min(v.len());
-            par_adam(&mut p[..n], &g[..n], &mut m[..n], &mut v[..n], s, par);
+            assert!(
+                p.len() == m.len() && g.len() == m.len(),
+                "Adam: a tensor of {} parameters and {} gradients for {} moments",
+                p.len(),
+                g.len(),
+                m.len()
+            );
+            par_adam(p, g, m, v, s, par);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[should_panic(expected = "a tensor of 2 parameters and 3 gradients for 3 moments")]
+    fn a_tensor_shorter_than_its_moments_is_a_bug_not_a_partial_update() {
+        let mut adam = Adam::new(AdamConfig::default(), [3]);
+        let mut params = [vec![1.0f32, 2.0]];
+        adam.step(&mut params, &[vec![0.1f32; 3]], Parallelism::None);
+    }
+
+    #[test]
+    #[should_panic(expected = "1 parameter and 1 gradient tensors for 2 moments")]
+    fn a_missing_tensor_is_a_bug() {
+        let mut adam = Adam::new(AdamConfig::default(), [1, 1]);
+        adam.step(&mut [vec![1.0f32]], &[vec![0.1f32]], Parallelism::None);
     }
 }
