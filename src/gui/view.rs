@@ -47,12 +47,27 @@ pub fn mesh_of(shape: &Shape) -> Mesh {
     }
 }
 
-fn material_of(def: &ObjectDef) -> StandardMaterial {
+fn material_of(def: &ObjectDef) -> ObjectMaterial {
     let [r, g, b] = def.colour;
-    StandardMaterial {
-        base_color: Color::srgb(r, g, b),
+    ObjectMaterial {
+        colour: LinearRgba::from(Color::srgb(r, g, b)),
         perceptual_roughness: 0.6,
-        ..default()
+    }
+}
+
+/// The objects' material: bevy's PBR terms for one sun and the ambient light, without the
+/// rest of its shader (see `object.wgsl`).
+#[derive(Asset, TypePath, bevy::render::render_resource::AsBindGroup, Debug, Clone)]
+pub struct ObjectMaterial {
+    #[uniform(0)]
+    colour: LinearRgba,
+    #[uniform(1)]
+    perceptual_roughness: f32,
+}
+
+impl Material for ObjectMaterial {
+    fn fragment_shader() -> bevy::shader::ShaderRef {
+        "embedded://stackplay/gui/object.wgsl".into()
     }
 }
 
@@ -75,7 +90,7 @@ fn attach_meshes(
     mut commands: Commands,
     settings: Res<SimSettings>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut materials: ResMut<Assets<ObjectMaterial>>,
     mut grounds: ResMut<Assets<GroundMaterial>>,
     added: Query<
         (Entity, Has<Theme>, Has<Destination>, Has<Ground>),
@@ -297,7 +312,7 @@ fn show_training_world(
     mut commands: Commands,
     jobs: Res<super::jobs::Jobs>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut materials: ResMut<Assets<ObjectMaterial>>,
     mut shown: Query<(Entity, &mut Transform), With<TrainingTheme>>,
     mut own: Query<&mut Visibility, With<Theme>>,
 ) {
@@ -329,8 +344,11 @@ fn show_training_world(
 
 impl Plugin for ViewPlugin {
     fn build(&self, app: &mut App) {
+        bevy::shader::load_shader_library!(app, "sun.wgsl");
         bevy::asset::embedded_asset!(app, "ground.wgsl");
+        bevy::asset::embedded_asset!(app, "object.wgsl");
         app.add_plugins(MaterialPlugin::<GroundMaterial>::default())
+            .add_plugins(MaterialPlugin::<ObjectMaterial>::default())
             .init_resource::<Orbit>()
             .init_resource::<SceneRect>()
             .init_resource::<Press>()
