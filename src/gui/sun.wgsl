@@ -8,6 +8,7 @@
 #import bevy_pbr::mesh_view_bindings as view_bindings
 #import bevy_pbr::mesh_view_types
 #import bevy_pbr::shadow_sampling
+#import bevy_pbr::shadows::world_to_directional_light_local
 
 // 1 where the sun reaches the point, 0 in the shadow of its first cascade.
 fn sun_light(world_position: vec4<f32>, normal: vec3<f32>) -> f32 {
@@ -15,19 +16,18 @@ fn sun_light(world_position: vec4<f32>, normal: vec3<f32>) -> f32 {
     let cascade = &(*light).cascades[0];
     let offset = (*light).shadow_normal_bias * (*cascade).texel_size * normal
         + (*light).shadow_depth_bias * (*light).direction_to_light.xyz;
-    let clip = (*cascade).clip_from_world * vec4<f32>(world_position.xyz + offset, 1.0);
-    let ndc = clip.xyz / clip.w;
-    let uv = ndc.xy * vec2<f32>(0.5, -0.5) + vec2<f32>(0.5, 0.5);
+    // the shadow map's uv in xy, depth in z, w 0 outside the cascade's projection
+    let local = world_to_directional_light_local(
+        0u, 0u, vec4<f32>(world_position.xyz + offset, 1.0));
     let lit = shadow_sampling::sample_shadow_map_hardware(
-        uv, ndc.z, i32((*light).depth_texture_base_index));
+        local.xy, local.z, i32((*light).depth_texture_base_index));
     let view_z = dot(vec4<f32>(
         view_bindings::view.view_from_world[0].z,
         view_bindings::view.view_from_world[1].z,
         view_bindings::view.view_from_world[2].z,
         view_bindings::view.view_from_world[3].z
     ), world_position);
-    let inside = all(abs(ndc.xy) <= vec2<f32>(1.0)) && ndc.z >= 0.0 && ndc.z <= 1.0
-        && -view_z < (*cascade).far_bound;
+    let inside = local.w != 0.0 && -view_z < (*cascade).far_bound;
     let on = view_bindings::lights.n_directional_lights > 0u
         && ((*light).flags & mesh_view_types::DIRECTIONAL_LIGHT_FLAGS_SHADOWS_ENABLED_BIT) != 0u;
     return select(1.0, lit, inside && on);
