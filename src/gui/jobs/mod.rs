@@ -120,15 +120,42 @@ pub fn worker_threads() -> usize {
         .max(1)
 }
 
-/// Puts the calling thread in the idle scheduling class (Linux's SCHED_IDLE): it runs only
-/// when the window's threads leave a core free, so frames come first and a job takes the
-/// time they leave. Where that is refused, the job runs as it is.
+/// Puts the calling thread in the idle scheduling class (Linux's SCHED_IDLE) and on the
+/// cores a job may use (all allowed cores but the first): it runs only when the window's
+/// threads leave its core free, so frames come first and a job takes the time they leave.
+/// Kept off one core, it does not chase the window's threads from core to core: an idle-class
+/// thread free to move cost the frames more than one held to a core. Where either is
+/// refused, the job runs as it is.
 fn lower_priority() {
-    // SAFETY: sched_setscheduler reads the one sched_param passed; pid 0 is this thread.
     #[cfg(target_os = "linux")]
+    {
+        // SAFETY: sched_setscheduler reads the one sched_param passed; pid 0 is this thread.
+        unsafe {
+            let param = libc::sched_param { sched_priority: 0 };
+            libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
+        }
+        keep_off_first_core();
+    }
+}
+
+/// Restricts the calling thread to the cores it may use except the lowest one (nothing
+/// changes where only one is allowed).
+#[cfg(target_os = "linux")]
+fn keep_off_first_core() {
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: cpu_set_t is plain data (all zeros is the empty set); sched_getaffinity and
+    // sched_setaffinity read or write exactly `size` bytes of it for this thread (pid 0),
+    // and CPU_ISSET / CPU_CLR index within its fixed size.
     unsafe {
-        let param = libc::sched_param { sched_priority: 0 };
-        libc::sched_setscheduler(0, libc::SCHED_IDLE, &param);
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size, &mut set) != 0 || libc::CPU_COUNT(&set) < 2 {
+            return;
+        }
+        let max = 8 * size;
+        if let Some(first) = (0..max).find(|&c| libc::CPU_ISSET(c, &set)) {
+            libc::CPU_CLR(first, &mut set);
+            libc::sched_setaffinity(0, size, &set);
+        }
     }
 }
 
@@ -317,5 +344,40 @@ pub fn stop_on_exit(jobs: &mut Jobs) {
     }
     if let Err(e) = jobs.finish_recording() {
         eprintln!("warning: {e}");
+    }
+}
+
+#[cfg(all(test, target_os = "linux"))]
+mod tests {
+    use super::*;
+
+    /// The cores the calling thread may run on.
+    fn allowed() -> Vec<usize> {
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        // SAFETY: as in keep_off_first_core: a zeroed set, read back for this thread.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            assert_eq!(libc::sched_getaffinity(0, size, &mut set), 0);
+            (0..8 * size)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect()
+        }
+    }
+
+    #[test]
+    fn a_job_thread_leaves_the_first_core_to_the_window() {
+        let before = allowed();
+        let after = std::thread::spawn(|| {
+            keep_off_first_core();
+            allowed()
+        })
+        .join()
+        .expect("thread");
+        if before.len() >= 2 {
+            assert_eq!(after, before[1..].to_vec());
+        } else {
+            assert_eq!(after, before, "one core: nothing to leave");
+        }
+        assert_eq!(allowed(), before, "only the job's thread moves");
     }
 }
