@@ -142,20 +142,46 @@ fn lower_priority() {
 /// changes where only one is allowed).
 #[cfg(target_os = "linux")]
 fn keep_off_first_core() {
+    if let Some(cores) = allowed_cores()
+        && cores.len() >= 2
+    {
+        restrict_to(&cores[1..]);
+    }
+}
+
+/// The cores the calling thread may run on, lowest first (None where the system does not
+/// say).
+#[cfg(target_os = "linux")]
+fn allowed_cores() -> Option<Vec<usize>> {
     let size = std::mem::size_of::<libc::cpu_set_t>();
-    // SAFETY: cpu_set_t is plain data (all zeros is the empty set); sched_getaffinity and
-    // sched_setaffinity read or write exactly `size` bytes of it for this thread (pid 0),
-    // and CPU_ISSET / CPU_CLR index within its fixed size.
+    // SAFETY: cpu_set_t is plain data (all zeros is the empty set); sched_getaffinity writes
+    // exactly `size` bytes of it for this thread (pid 0), and CPU_ISSET indexes within its
+    // fixed size of `8 * size` cores.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, size, &mut set) != 0 || libc::CPU_COUNT(&set) < 2 {
-            return;
+        if libc::sched_getaffinity(0, size, &mut set) != 0 {
+            return None;
         }
-        let max = 8 * size;
-        if let Some(first) = (0..max).find(|&c| libc::CPU_ISSET(c, &set)) {
-            libc::CPU_CLR(first, &mut set);
-            libc::sched_setaffinity(0, size, &set);
+        Some(
+            (0..8 * size)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect(),
+        )
+    }
+}
+
+/// Lets the calling thread run on `cores` only (where the system allows it).
+#[cfg(target_os = "linux")]
+fn restrict_to(cores: &[usize]) {
+    let size = std::mem::size_of::<libc::cpu_set_t>();
+    // SAFETY: as in `allowed_cores`; the cores come from there, so each is below `8 * size`,
+    // and sched_setaffinity reads exactly `size` bytes of the set.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &c in cores {
+            libc::CPU_SET(c, &mut set);
         }
+        libc::sched_setaffinity(0, size, &set);
     }
 }
 
@@ -351,23 +377,11 @@ pub fn stop_on_exit(jobs: &mut Jobs) {
 mod tests {
     use super::*;
 
-    /// The cores the calling thread may run on.
-    fn allowed() -> Vec<usize> {
-        let size = std::mem::size_of::<libc::cpu_set_t>();
-        // SAFETY: as in keep_off_first_core: a zeroed set, read back for this thread.
-        unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            assert_eq!(libc::sched_getaffinity(0, size, &mut set), 0);
-            (0..8 * size)
-                .filter(|&c| libc::CPU_ISSET(c, &set))
-                .collect()
-        }
-    }
-
     #[test]
     fn a_job_thread_leaves_the_first_core_to_the_window() {
+        let allowed = || allowed_cores().expect("the thread's cores");
         let before = allowed();
-        let after = std::thread::spawn(|| {
+        let after = std::thread::spawn(move || {
             keep_off_first_core();
             allowed()
         })
