@@ -34,6 +34,9 @@ pub fn colour(i: usize) -> egui::Color32 {
 }
 
 /// Points `(x, y)` with their running mean over [`RUNNING_MEAN`] points drawn as a line.
+/// Both are thinned to what the plot's last frame could show apart (see [`thin_points`] and
+/// [`thin_line`]): a long run's thousands of episodes then cost a software renderer what a
+/// screenful of dots costs, and look the same.
 pub fn reward_plot(
     ui: &mut egui::Ui,
     id: &str,
@@ -48,14 +51,20 @@ pub fn reward_plot(
         .zip(running_mean(&ys))
         .map(|(p, m)| [p[0], m])
         .collect();
-    Plot::new(id)
+    let scale_id = egui::Id::new((id, "value per point"));
+    let scale = ui.ctx().data(|d| d.get_temp::<[f64; 2]>(scale_id));
+    let (dots, mean) = match scale {
+        Some(cell) => (thin_points(points, cell), thin_line(&mean, cell[0])),
+        None => (points.to_vec(), mean),
+    };
+    let shown = Plot::new(id)
         .height(height)
         .legend(Legend::default())
         .x_axis_label(x_label)
         .y_axis_label("episode reward")
         .show(ui, |p| {
             p.points(
-                Points::new("episode reward", PlotPoints::from(points.to_vec()))
+                Points::new("episode reward", PlotPoints::from(dots))
                     .color(RAW)
                     .radius(1.5),
             );
@@ -68,6 +77,57 @@ pub fn reward_plot(
                 .width(3.0),
             );
         });
+    let cell = shown.transform.dvalue_dpos().map(f64::abs);
+    ui.ctx().data_mut(|d| d.insert_temp(scale_id, cell));
+}
+
+/// The display cell (of `cell` data units a side) a point falls in, if both are finite.
+fn cell_of(p: [f64; 2], cell: [f64; 2]) -> Option<(i64, i64)> {
+    let at = |v: f64, c: f64| (v.is_finite() && c.is_finite() && c > 0.0).then(|| (v / c).floor());
+    Some((at(p[0], cell[0])? as i64, at(p[1], cell[1])? as i64))
+}
+
+/// The first point of each display cell `cell` (data units per point on each axis), in
+/// order: dots less than a point apart draw the same picture. Points whose cell cannot be
+/// told (non-finite) are kept.
+pub fn thin_points(points: &[[f64; 2]], cell: [f64; 2]) -> Vec<[f64; 2]> {
+    let mut seen = std::collections::HashSet::new();
+    points
+        .iter()
+        .filter(|p| cell_of(**p, cell).is_none_or(|c| seen.insert(c)))
+        .copied()
+        .collect()
+}
+
+/// A line in x order thinned to `dx` data units per column: per column its first, lowest,
+/// highest and last point in their order (the M4 rule), which draw the same pixels as all of
+/// them.
+pub fn thin_line(points: &[[f64; 2]], dx: f64) -> Vec<[f64; 2]> {
+    if !(dx.is_finite() && dx > 0.0) {
+        return points.to_vec();
+    }
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < points.len() {
+        let col = (points[i][0] / dx).floor();
+        let end = i + points[i..]
+            .iter()
+            .take_while(|p| p[1].is_finite() && (p[0] / dx).floor() == col)
+            .count()
+            .max(1);
+        let run = &points[i..end];
+        let lowest = (0..run.len()).min_by(|&a, &b| run[a][1].total_cmp(&run[b][1]));
+        let highest = (0..run.len()).max_by(|&a, &b| run[a][1].total_cmp(&run[b][1]));
+        let mut keep: Vec<usize> = [Some(0), lowest, highest, Some(run.len() - 1)]
+            .into_iter()
+            .flatten()
+            .collect();
+        keep.sort_unstable();
+        keep.dedup();
+        out.extend(keep.into_iter().map(|k| run[k]));
+        i = end;
+    }
+    out
 }
 
 /// An x axis of categories: `names[i]` at x = i, nothing between.
@@ -146,5 +206,79 @@ pub fn heat_map(
                 ink,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::{BTreeMap, HashSet};
+
+    /// 10,000 episodes at one per timestep, their rewards on 11 levels as in training.
+    fn episodes() -> Vec<[f64; 2]> {
+        (0..10_000u64)
+            .map(|i| [i as f64, ((i * 7919 + i / 3) % 11) as f64 * 100.0])
+            .collect()
+    }
+
+    fn cells(points: &[[f64; 2]], cell: [f64; 2]) -> Vec<(i64, i64)> {
+        points.iter().filter_map(|p| cell_of(*p, cell)).collect()
+    }
+
+    #[test]
+    fn thinned_dots_cover_every_cell_the_episodes_cover_once() {
+        let all = episodes();
+        let cell = [10.0, 5.0];
+        let kept = thin_points(&all, cell);
+        let want: HashSet<_> = cells(&all, cell).into_iter().collect();
+        let got = cells(&kept, cell);
+        assert_eq!(got.len(), want.len(), "one dot per cell");
+        assert_eq!(got.into_iter().collect::<HashSet<_>>(), want);
+        // Counted on the integers the episodes come from: columns of 10 timesteps, 11 levels.
+        let distinct: HashSet<(u64, u64)> = (0..10_000u64)
+            .map(|i| (i / 10, (i * 7919 + i / 3) % 11))
+            .collect();
+        assert_eq!(kept.len(), distinct.len());
+        assert!(kept.len() < all.len(), "{} of {}", kept.len(), all.len());
+        assert!(kept.windows(2).all(|w| w[0][0] <= w[1][0]), "order kept");
+    }
+
+    #[test]
+    fn dots_further_apart_than_a_cell_are_all_kept_and_unknown_ones_too() {
+        let mut all = episodes();
+        all[3][1] = f64::NAN;
+        let kept = thin_points(&all, [0.5, 0.5]);
+        assert_eq!(kept.len(), all.len());
+        assert!(kept[3][1].is_nan());
+    }
+
+    #[test]
+    fn a_thinned_line_keeps_each_columns_ends_and_extremes() {
+        let line: Vec<[f64; 2]> = (0..10_000)
+            .map(|i| [f64::from(i) * 0.5, (f64::from(i) * 0.37).sin() * 500.0])
+            .collect();
+        let dx = 7.0;
+        let kept = thin_line(&line, dx);
+        let by_col = |pts: &[[f64; 2]]| {
+            let mut m: BTreeMap<i64, (f64, f64, [f64; 2], [f64; 2])> = BTreeMap::new();
+            for p in pts {
+                let c = (p[0] / dx).floor() as i64;
+                let e = m.entry(c).or_insert((p[1], p[1], *p, *p));
+                e.0 = e.0.min(p[1]);
+                e.1 = e.1.max(p[1]);
+                e.3 = *p;
+            }
+            m
+        };
+        assert_eq!(by_col(&kept), by_col(&line));
+        let columns = by_col(&line).len();
+        assert!(
+            kept.len() <= 4 * columns,
+            "{} points for {columns} columns",
+            kept.len()
+        );
+        assert!(kept.len() < line.len() / 3);
+        assert!(kept.windows(2).all(|w| w[0][0] <= w[1][0]), "order kept");
+        assert_eq!(thin_line(&line, 0.0), line);
     }
 }
