@@ -106,16 +106,11 @@ pub fn thin_line(points: &[[f64; 2]], dx: f64) -> Vec<[f64; 2]> {
     if !(dx.is_finite() && dx > 0.0) {
         return points.to_vec();
     }
+    let column = |p: &[f64; 2]| (p[0] / dx).floor();
+    let same =
+        |a: &[f64; 2], b: &[f64; 2]| a[1].is_finite() && b[1].is_finite() && column(a) == column(b);
     let mut out = Vec::new();
-    let mut i = 0;
-    while i < points.len() {
-        let col = (points[i][0] / dx).floor();
-        let end = i + points[i..]
-            .iter()
-            .take_while(|p| p[1].is_finite() && (p[0] / dx).floor() == col)
-            .count()
-            .max(1);
-        let run = &points[i..end];
+    for run in points.chunk_by(same) {
         let lowest = (0..run.len()).min_by(|&a, &b| run[a][1].total_cmp(&run[b][1]));
         let highest = (0..run.len()).max_by(|&a, &b| run[a][1].total_cmp(&run[b][1]));
         let mut keep: Vec<usize> = [Some(0), lowest, highest, Some(run.len() - 1)]
@@ -125,7 +120,6 @@ pub fn thin_line(points: &[[f64; 2]], dx: f64) -> Vec<[f64; 2]> {
         keep.sort_unstable();
         keep.dedup();
         out.extend(keep.into_iter().map(|k| run[k]));
-        i = end;
     }
     out
 }
