@@ -211,6 +211,12 @@ pub struct SceneFile {
     pub settle: Settle,
     #[serde(default = "d_start")]
     pub start_rotation: StartRotation,
+    /// A fresh theme waits asleep, exactly as placed, until its first attempt picks it up,
+    /// as a Unity rigid body at rest does (VoxSim's first attempts start at rotation
+    /// exactly 0). Off (the default), it drops the place gap onto the ground and settles
+    /// with a tilt of the solver's size (4e-4 to 1e-3 rad, a constant for each object).
+    #[serde(default)]
+    pub start_asleep: bool,
     #[serde(default = "d_cog")]
     pub cog_at: CogAt,
     /// Gap left between the theme's lowest point and the surface it is placed on, metres.
@@ -238,6 +244,13 @@ pub struct Noise {
     /// attempt is not dropped at all but set down on the ground beside the destination and
     /// scored missed (about 0.195 in the reference logs; 0 = off). See the README.
     pub voxsim_misfire: f32,
+    /// Imitates what follows a misfire in VoxSim's logs: the next attempt's theme is
+    /// released short of the chosen point, displaced toward where the missed theme lies
+    /// by a distance drawn uniformly from this range, in destination widths (the
+    /// reference logs: 0.2 to 0.55, on the side the theme stood in 214 of 220 cube
+    /// cases). `[0, 0]` = off. The record keeps the chosen action; the observation, the
+    /// point actually released at, as VoxSim's did.
+    pub voxsim_drag: [f32; 2],
 }
 
 fn d_objects_dir() -> String {
@@ -359,6 +372,14 @@ impl SceneFile {
             }
         }
         let n = &self.noise;
+        let [lo, hi] = n.voxsim_drag;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+            return Err(ConfigError::invalid(
+                path,
+                "noise.voxsim_drag",
+                format!("must be a range [lo, hi] of widths with 0 <= lo <= hi, got [{lo}, {hi}]"),
+            ));
+        }
         if !(0.0..=1.0).contains(&n.voxsim_misfire) {
             return Err(ConfigError::invalid(
                 path,

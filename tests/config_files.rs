@@ -155,5 +155,15 @@ fn bad_scene_values_are_named() {
     )
     .expect_err("missing");
     assert!(e.to_string().contains("attempts_per_episode"), "{e}");
+    let e = scene_with(
+        &d,
+        GOOD_CUBE,
+        &SCENE.replace(
+            "attempts_per_episode: 10,",
+            "attempts_per_episode: 10, noise: (voxsim_drag: (0.55, 0.2)),",
+        ),
+    )
+    .expect_err("drag range upside down");
+    assert!(e.to_string().contains("noise.voxsim_drag"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }

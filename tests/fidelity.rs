@@ -160,3 +160,168 @@ fn fingerprint_describes_each_object_and_its_distance_to_the_reference() {
     assert!(err.contains("shares no object"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The width of the cube destination (`assets/objects/cube.ron`), metres.
+const DEST_WIDTH: f64 = 0.1;
+
+/// `scenes/voxsim-judged.ron` with its misfires raised to `misfire` and `start_asleep` as
+/// given, readable from anywhere.
+fn judged_scene(dir: &Path, misfire: f64, asleep: bool) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenes/voxsim-judged.ron")).expect("scene");
+    let (objects, rate, rest) = (
+        "\"../assets/objects\"",
+        "voxsim_misfire: 0.195",
+        "start_asleep: true",
+    );
+    assert!(text.contains(objects) && text.contains(rate) && text.contains(rest));
+    let text = text
+        .replace(objects, &format!("{:?}", root.join("assets/objects")))
+        .replace(rate, &format!("voxsim_misfire: {misfire}"))
+        .replace(rest, &format!("start_asleep: {asleep}"));
+    let path = dir.join(format!("judged-{asleep}.ron"));
+    std::fs::write(&path, text).expect("write scene");
+    path
+}
+
+/// A run's rows, each a map from column name to value.
+fn rows(path: &Path) -> Vec<std::collections::HashMap<String, f64>> {
+    csv::Reader::from_path(path)
+        .expect("records")
+        .deserialize()
+        .collect::<Result<_, _>>()
+        .expect("numeric rows")
+}
+
+/// Where a row's theme was released, off the point its action chose, in destination widths.
+fn release_off_choice(r: &std::collections::HashMap<String, f64>) -> [f64; 2] {
+    [
+        r["obs_cog_x"] - (r["action_x"] - 500.0) / 100.0,
+        r["obs_cog_z"] - (r["action_z"] - 500.0) / 100.0,
+    ]
+}
+
+#[test]
+fn after_a_misfire_the_next_release_falls_short_toward_the_missed_theme() {
+    let dir = tmp("drag");
+    let out = dir.join("cube.csv");
+    let scene = judged_scene(&dir, 0.5, true);
+    let args = ["run", "--scene", s(&scene), "--object", "cube"];
+    ok(&[
+        &args[..],
+        &[
+            "--episodes",
+            "100",
+            "--seed",
+            "7",
+            "--quiet",
+            "--out",
+            s(&out),
+        ],
+    ]
+    .concat());
+    let rows = rows(&out);
+    let (mut dragged, mut misfires) = (Vec::new(), 0);
+    for (i, r) in rows.iter().enumerate() {
+        let missed = r["reward"] == -1.0;
+        if missed {
+            // a misfire: set down unpushed, scored missed
+            assert_eq!((r["jitter_x"], r["jitter_z"]), (0.0, 0.0), "row {i}");
+            misfires += 1;
+        }
+        let prev = i.checked_sub(1).map(|p| &rows[p]);
+        let d = release_off_choice(r);
+        match prev.filter(|p| p["episode"] == r["episode"] && p["reward"] == -1.0) {
+            Some(p) => {
+                let axis = usize::from(d[1].abs() > d[0].abs());
+                assert!(
+                    d[1 - axis].abs() < 1e-3,
+                    "row {i}: dragged off its axis {d:?}"
+                );
+                let lies = [p["centre_after_x"], p["centre_after_z"]][axis] / DEST_WIDTH;
+                let chosen = (r[["action_x", "action_z"][axis]] - 500.0) / 100.0;
+                assert_eq!(
+                    d[axis].signum(),
+                    (lies - chosen).signum(),
+                    "row {i}: wrong side"
+                );
+                dragged.push(d[axis].abs());
+            }
+            None => assert!(d[0].abs() < 1e-4 && d[1].abs() < 1e-4, "row {i}: {d:?}"),
+        }
+    }
+    let share = f64::from(misfires) / rows.len() as f64;
+    assert!(
+        (0.35..0.65).contains(&share),
+        "misfires {misfires} of {}",
+        rows.len()
+    );
+    assert!(
+        dragged.len() >= 30,
+        "only {} attempts after a misfire",
+        dragged.len()
+    );
+    let (lo, hi) = dragged
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
+    // the scene's drag range (0.2, 0.55), filled: a constant or unscaled draw fails
+    assert!(
+        lo >= 0.2 - 1e-3 && hi <= 0.55 + 1e-3,
+        "drag outside its range: {lo}..{hi}"
+    );
+    assert!(
+        lo < 0.27 && hi > 0.48,
+        "drag does not fill its range: {lo}..{hi}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The first attempt of each episode: where the theme starts.
+fn first_attempts(rows: &[std::collections::HashMap<String, f64>]) -> Vec<[f64; 4]> {
+    let starts = rows.iter().enumerate().filter(|(i, r)| {
+        i.checked_sub(1)
+            .is_none_or(|p| rows[p]["episode"] != r["episode"])
+    });
+    let rot = [
+        "rot_before_x",
+        "rot_before_y",
+        "rot_before_z",
+        "tilt_before",
+    ];
+    starts.map(|(_, r)| rot.map(|k| r[k])).collect()
+}
+
+#[test]
+fn a_theme_started_asleep_meets_its_first_attempt_exactly_upright() {
+    let dir = tmp("asleep");
+    for asleep in [true, false] {
+        let (scene, out) = (
+            judged_scene(&dir, 0.195, asleep),
+            dir.join(format!("{asleep}.csv")),
+        );
+        let args = [
+            "run",
+            "--scene",
+            s(&scene),
+            "--object",
+            "cylinder",
+            "--quiet",
+        ];
+        ok(&[
+            &args[..],
+            &["--episodes", "20", "--seed", "3", "--out", s(&out)],
+        ]
+        .concat());
+        let firsts = first_attempts(&rows(&out));
+        assert_eq!(firsts.len(), 20);
+        for rot in firsts {
+            if asleep {
+                assert!(rot.iter().all(|v| *v == 0.0), "asleep but turned: {rot:?}");
+            } else {
+                // dropped the place gap onto the ground, it settles with the solver's tilt
+                assert!(rot[3] > 1e-4, "settled without a tilt: {rot:?}");
+            }
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -146,6 +146,8 @@ struct InFlight {
     quiet_steps: u32,
     ground_steps: u32,
     touched_dest: bool,
+    /// Set down beside the destination by `noise.voxsim_misfire`.
+    misfire: bool,
 }
 
 /// A finished attempt: its record, outcome and the observation after it.
@@ -436,10 +438,15 @@ fn spawn_episode(
             angular_damping: physics.angular_damping,
         },
         Transform::from_translation(home_position(&settings, rot)).with_rotation(rot),
+        Sleeping {
+            sleeping: settings.scene.start_asleep,
+            ..default()
+        },
     ));
     cycle.episode = episode;
     cycle.attempt = 0;
     cycle.cum_reward = 0.0;
+    cycle.flight = InFlight::default();
     cycle.phase = Phase::Ready;
     started.write(EpisodeStarted {
         object: settings.theme.pred.clone(),
@@ -496,6 +503,21 @@ fn misfire_position(s: &SimSettings, intended: Vec3, rot: Quat) -> Vec3 {
     Vec3::new(x, -lo.y + s.scene.place_gap, z)
 }
 
+/// After a misfire (`noise.voxsim_drag`): `action` moved `widths` destination widths
+/// toward `lies_at` (where the missed theme lies), along the axis it lies further off on,
+/// but never past it.
+fn dragged_action(s: &SimSettings, action: [f32; 2], lies_at: Vec3, widths: f32) -> [f32; 2] {
+    let act = &s.scene.action;
+    let optimum = act.optimum();
+    let off = geometry::action_to_offset(action, optimum, s.dest_width(), act.width_per_unit);
+    let delta = [lies_at.x - off[0], lies_at.z - off[1]];
+    let axis = usize::from(delta[1].abs() > delta[0].abs());
+    let shift = (widths * s.dest_width()).min(delta[axis].abs()) * delta[axis].signum();
+    let mut out = action;
+    out[axis] = (action[axis] + shift / (s.dest_width() * act.width_per_unit)).clamp(0.0, act.n);
+    out
+}
+
 fn start_attempt(
     mut cycle: ResMut<AttemptCycle>,
     settings: Res<SimSettings>,
@@ -526,6 +548,13 @@ fn start_attempt(
     } else {
         action
     };
+    let [drag_lo, drag_hi] = noise.voxsim_drag;
+    let placed = if cycle.flight.misfire && drag_hi > 0.0 {
+        let widths = drag_lo + (drag_hi - drag_lo) * cycle.rng.random::<f32>();
+        dragged_action(s, placed, transform.translation, widths)
+    } else {
+        placed
+    };
     let misfire = noise.voxsim_misfire > 0.0 && cycle.rng.random::<f32>() < noise.voxsim_misfire;
     let (intended, target) = placement(s, placed, rot);
     let angle = cycle.rng.random_range(0.0..std::f32::consts::TAU);
@@ -552,6 +581,7 @@ fn start_attempt(
         action,
         jitter,
         release_pos: intended,
+        misfire,
         ..default()
     };
     cycle.phase = Phase::Settling;
