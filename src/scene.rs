@@ -248,7 +248,7 @@ pub struct Noise {
     /// released short of the chosen point, displaced toward where the missed theme lies
     /// by a distance drawn uniformly from this range, in destination widths (the
     /// reference logs: 0.2 to 0.55, on the side the theme stood in 214 of 220 cube
-    /// cases). `[0, 0]` = off. The record keeps the chosen action; the observation, the
+    /// cases). `(0, 0)` = off. The record keeps the chosen action; the observation, the
     /// point actually released at, as VoxSim's did.
     pub voxsim_drag: [f32; 2],
 }
@@ -377,7 +377,7 @@ impl SceneFile {
             return Err(ConfigError::invalid(
                 path,
                 "noise.voxsim_drag",
-                format!("must be a range [lo, hi] of widths with 0 <= lo <= hi, got [{lo}, {hi}]"),
+                format!("must be a range (lo, hi) of widths with 0 <= lo <= hi, got ({lo}, {hi})"),
             ));
         }
         if !(0.0..=1.0).contains(&n.voxsim_misfire) {

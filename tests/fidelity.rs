@@ -13,32 +13,31 @@ fn tmp(name: &str) -> PathBuf {
     common::tmp("fid", name)
 }
 
-/// The imprecise policy's evaluation of `steps` timesteps per object on `scene`.
-fn imprecise_eval(dir: &Path, scene: &str, steps: &str) -> PathBuf {
-    let (pol, ds) = (dir.join("imp"), dir.join("imp-eval"));
+/// The `preset` policy's evaluation of `steps` timesteps per object on `scene`.
+fn policy_eval(dir: &Path, preset: &str, scene: &str, steps: &str) -> PathBuf {
+    let (pol, ds) = (dir.join(preset), dir.join(format!("{preset}-eval")));
+    let common = ["--quiet", "--scene", scene];
     ok(&[
-        "train",
-        "--preset",
-        "imprecise",
-        "--quiet",
-        "--scene",
-        scene,
-        "--out",
-        s(&pol),
-    ]);
-    ok(&[
+        &["train", "--preset", preset, "--out", s(&pol)],
+        &common[..],
+    ]
+    .concat());
+    let eval = [
         "eval",
         "--policy",
         s(&pol),
         "--steps",
         steps,
-        "--quiet",
-        "--scene",
-        scene,
         "--out",
         s(&ds),
-    ]);
+    ];
+    ok(&[&eval[..], &common[..]].concat());
     ds
+}
+
+/// The imprecise policy's evaluation of `steps` timesteps per object on `scene`.
+fn imprecise_eval(dir: &Path, scene: &str, steps: &str) -> PathBuf {
+    policy_eval(dir, "imprecise", scene, steps)
 }
 
 /// Accuracy per candidate object of experiment `name` (known classes `known`).
@@ -88,6 +87,22 @@ fn with_voxsim_noise_the_robust_rule_finds_the_small_cube_known_and_the_others_n
 }
 
 #[test]
+fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_cube() {
+    // On `voxsim.ron` the accurate policy stacks the cylinder first time like a cube and
+    // it is found known; the attempts after a misfire (the drag) are where the two differ.
+    let dir = tmp("judged");
+    let ds = policy_eval(&dir, "accurate", "scenes/voxsim-judged.ron", "1000");
+    let a = accuracies(&ds, "A", "cube,sphere", "robust");
+    assert!(
+        acc(&a, "small_cube") >= 2.0 / 3.0,
+        "small cube not known: {a}"
+    );
+    assert_eq!(acc(&a, "capsule"), 1.0, "capsule not novel: {a}");
+    assert!(acc(&a, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {a}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn fingerprint_describes_each_object_and_its_distance_to_the_reference() {
     let dir = tmp("fp");
     let ds = imprecise_eval(&dir, "scenes/voxsim.ron", "100");
@@ -132,7 +147,7 @@ fn fingerprint_describes_each_object_and_its_distance_to_the_reference() {
     ok(&[
         "eval",
         "--policy",
-        s(&dir.join("imp")),
+        s(&dir.join("imprecise")),
         "--objects",
         "sphere",
         "--steps",
