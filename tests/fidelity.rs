@@ -69,17 +69,24 @@ fn acc(e: &serde_json::Value, object: &str) -> f64 {
         .expect("accuracy")
 }
 
-#[test]
-fn with_voxsim_noise_the_robust_rule_finds_the_small_cube_known_and_the_others_novel() {
-    let dir = tmp("noise");
-    let ds = imprecise_eval(&dir, "scenes/voxsim.ron", "1000");
-    let a = accuracies(&ds, "A", "cube,sphere", "robust");
+/// Experiment A (robust, 3 repetitions) on `ds`, checked for the paper's findings: the
+/// small cube known, the capsule and the cylinder novel.
+fn paper_findings_in_a(ds: &Path) -> serde_json::Value {
+    let a = accuracies(ds, "A", "cube,sphere", "robust");
     assert!(
         acc(&a, "small_cube") >= 2.0 / 3.0,
         "small cube not known: {a}"
     );
     assert_eq!(acc(&a, "capsule"), 1.0, "capsule not novel: {a}");
     assert!(acc(&a, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {a}");
+    a
+}
+
+#[test]
+fn with_voxsim_noise_the_robust_rule_finds_the_small_cube_known_and_the_others_novel() {
+    let dir = tmp("noise");
+    let ds = imprecise_eval(&dir, "scenes/voxsim.ron", "1000");
+    let a = paper_findings_in_a(&ds);
     // the robust protocol reports degenerate known classes whenever it meets one (here the
     // sphere, every episode ten misses, in some repetitions); the key is always there
     assert!(a["degenerate"].is_array(), "{a}");
@@ -92,13 +99,7 @@ fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_c
     // it is found known; the attempts after a misfire (the drag) are where the two differ.
     let dir = tmp("judged");
     let ds = policy_eval(&dir, "accurate", "scenes/voxsim-judged.ron", "1000");
-    let a = accuracies(&ds, "A", "cube,sphere", "robust");
-    assert!(
-        acc(&a, "small_cube") >= 2.0 / 3.0,
-        "small cube not known: {a}"
-    );
-    assert_eq!(acc(&a, "capsule"), 1.0, "capsule not novel: {a}");
-    assert!(acc(&a, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {a}");
+    paper_findings_in_a(&ds);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
