@@ -508,9 +508,8 @@ fn misfire_position(s: &SimSettings, intended: Vec3, rot: Quat) -> Vec3 {
 /// but never past it.
 fn dragged_action(s: &SimSettings, action: [f32; 2], lies_at: Vec3, widths: f32) -> [f32; 2] {
     let act = &s.scene.action;
-    let optimum = act.optimum();
-    let off = geometry::action_to_offset(action, optimum, s.dest_width(), act.width_per_unit);
-    let delta = [lies_at.x - off[0], lies_at.z - off[1]];
+    let aim = s.target_of(action);
+    let delta = [lies_at.x - aim.x, lies_at.z - aim.z];
     let axis = usize::from(delta[1].abs() > delta[0].abs());
     let shift = (widths * s.dest_width()).min(delta[axis].abs()) * delta[axis].signum();
     let mut out = action;
