@@ -131,12 +131,18 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
         ],
         "summary",
     );
-    for p in ["accurate", "imprecise", "perturbed"] {
+    for (p, scene) in [
+        ("accurate", "voxsim.ron"),
+        ("imprecise", "voxsim.ron"),
+        ("perturbed", "perturbed.ron"),
+    ] {
         keys(
             &v["policies"][p],
             &["steps", "final_mean_reward", "mean_abs_action_error"],
             p,
         );
+        let on = v["policies"][p]["scene"].as_str().expect("scene");
+        assert!(on.ends_with(&format!("scenes/{scene}")), "{p}: {on}");
     }
     // the perturbed policy learned the moved optimum; the accurate one the centre
     assert!(
@@ -215,6 +221,29 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
     let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
     check_figures(&dir, &report);
     let _ = std::fs::remove_dir_all(dir.parent().expect("parent"));
+}
+
+#[test]
+fn a_scene_that_cannot_be_read_is_one_line_before_any_training() {
+    let dir = common::tmp("paper", "scene").join("report");
+    let o = common::stackplay(&[
+        "paper",
+        "--quick",
+        "--scene",
+        "scenes/no-such-scene.ron",
+        "--out",
+        s(&dir),
+        "--quiet",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.trim().lines().count() == 1
+            && err.contains("no-such-scene.ron")
+            && err.matches("No such file").count() == 1,
+        "{err}"
+    );
+    assert!(!dir.exists() && o.stdout.is_empty());
 }
 
 #[test]

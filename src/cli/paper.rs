@@ -31,6 +31,10 @@ pub struct PaperArgs {
     /// The study file [default: studies/paper.ron].
     #[arg(long)]
     study: Option<PathBuf>,
+    /// The scene of every evaluated policy, for its training and its evaluation, instead
+    /// of the study's (e.g. scenes/voxsim-judged.ron).
+    #[arg(long)]
+    scene: Option<PathBuf>,
     /// Print summary.json instead of where the report is.
     #[arg(long)]
     json: bool,
@@ -75,7 +79,10 @@ pub fn paper(args: PaperArgs) -> Result<()> {
         .study
         .clone()
         .unwrap_or_else(|| super::shipped(std::path::Path::new(DEFAULT_STUDY)));
-    let study = Study::load(&path)?;
+    let mut study = Study::load(&path)?;
+    if let Some(scene) = &args.scene {
+        study = study.on_scene(scene)?;
+    }
     let opts = StudyOptions {
         out: args.out.clone().unwrap_or_else(default_out),
         seed: args.seed,

@@ -148,6 +148,18 @@ impl Study {
         })
     }
 
+    /// The study with `scene` (a path from the working folder) as the scene of every
+    /// evaluated policy, for its training and its evaluation: the same study on another
+    /// world (`stackplay paper --scene`). Policies that are not evaluated keep theirs.
+    pub fn on_scene(mut self, scene: &Path) -> Result<Self, ConfigError> {
+        crate::scene::Scene::load(scene)?;
+        let scene = std::path::absolute(scene).map_err(|e| ConfigError::io(scene, e))?;
+        for p in self.file.policies.iter_mut().filter(|p| p.evaluate) {
+            p.scene.clone_from(&scene);
+        }
+        Ok(self)
+    }
+
     /// A path of the study file, resolved against its folder.
     pub fn resolve(&self, rel: &Path) -> PathBuf {
         self.path.parent().unwrap_or(Path::new(".")).join(rel)
@@ -230,6 +242,27 @@ mod tests {
         }
         assert!(s.resolve(&s.file.suite).exists());
         assert_eq!(s.file.paper_cca.get("cube", "cube"), Some(1.0));
+    }
+
+    #[test]
+    fn another_scene_replaces_the_evaluated_policies_scene_and_no_other() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let s = Study::load(&root.join(DEFAULT_STUDY)).expect("study");
+        let judged = root.join("scenes/voxsim-judged.ron");
+        let t = s.clone().on_scene(&judged).expect("a scene");
+        for (a, b) in s.file.policies.iter().zip(&t.file.policies) {
+            let want = if a.evaluate {
+                judged.clone()
+            } else {
+                s.resolve(&a.scene)
+            };
+            assert_eq!(t.resolve(&b.scene), want, "{}", a.name);
+        }
+        assert!(s.file.policies.iter().any(|p| !p.evaluate));
+        let e = s
+            .on_scene(&root.join("scenes/none.ron"))
+            .expect_err("no scene");
+        assert!(e.to_string().contains("none.ron"), "{e}");
     }
 
     /// The error of loading the shipped study with `from` replaced by `to`.

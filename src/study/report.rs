@@ -2,6 +2,7 @@
 //! gives them, a sentence on where they agree, and the figures.
 
 use std::fmt::Write as _;
+use std::path::Path;
 
 use super::figures::Figure;
 use super::plan::PairTable;
@@ -83,12 +84,15 @@ fn policies(m: &mut String, o: &Outputs) {
     let _ = writeln!(m, "## Policies\n");
     let _ = writeln!(
         m,
-        "| policy | preset | steps | mean reward, last 20 training episodes | mean abs action error | stacked (check) |\n|---|---|---|---|---|---|"
+        "| policy | scene | preset | steps | mean reward, last 20 training episodes | mean abs action error | stacked (check) |\n|---|---|---|---|---|---|---|"
     );
     for (n, p) in &o.summary.policies {
+        let scene = Path::new(&p.scene)
+            .file_name()
+            .map_or_else(|| p.scene.clone(), |f| f.to_string_lossy().into_owned());
         let _ = writeln!(
             m,
-            "| {n} | {} | {} | {:.1} | {:.1} | {:.2} |",
+            "| {n} | {scene} | {} | {} | {:.1} | {:.1} | {:.2} |",
             p.preset, p.steps, p.final_mean_reward, p.mean_abs_action_error, p.stacked_fraction
         );
     }

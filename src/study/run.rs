@@ -354,6 +354,7 @@ fn train(
     let records = run_episodes(run, episodes, |s| policy.actor(s), observer)?;
     let check = check_records(scene, &plan.theme.pred, &records);
     let summary = PolicySummary {
+        scene: study.resolve(&p.scene).display().to_string(),
         preset: p.preset.clone(),
         steps: meta.steps,
         final_mean_reward: crate::analysis::stats::mean(last),

@@ -12,6 +12,8 @@ use crate::novelty::experiment::{ExperimentResult, Protocol, Truth};
 /// How a trained policy does.
 #[derive(Debug, Clone, Serialize)]
 pub struct PolicySummary {
+    /// The scene it was trained (and evaluated) on, as the study resolved its path.
+    pub scene: String,
     /// Scene preset.
     pub preset: String,
     /// Training timesteps.
