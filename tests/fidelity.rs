@@ -1,7 +1,8 @@
 //! Our own physics tells the paper's story, on a run CI can afford: with VoxSim's noise
 //! (`scenes/voxsim.ron`) and the robust novelty rule, a small cube is a known cube, a
-//! capsule and a cylinder are novel. And the behavioural fingerprint, with its bad input
-//! refused. (The remedy for a uniform known class is tested on hand-made classes in
+//! capsule and a cylinder are novel; on the judged scene (`scenes/voxsim-judged.ron`) the
+//! same with the accurate policy, and with an imprecise one whose actions spread as those
+//! of VoxSim's logs. And the behavioural fingerprint, with its bad input refused. (The remedy for a uniform known class is tested on hand-made classes in
 //! `src/novelty/detect.rs`.)
 
 use std::path::{Path, PathBuf};
@@ -42,7 +43,18 @@ fn imprecise_eval(dir: &Path, scene: &str, steps: &str) -> PathBuf {
 
 /// Accuracy per candidate object of experiment `name` (known classes `known`).
 fn accuracies(ds: &Path, name: &str, known: &str, protocol: &str) -> serde_json::Value {
-    let out = ok(&[
+    accuracies_with(ds, name, known, protocol, &[])
+}
+
+/// As [`accuracies`], with `extra` arguments (e.g. `--features no-voxml`).
+fn accuracies_with(
+    ds: &Path,
+    name: &str,
+    known: &str,
+    protocol: &str,
+    extra: &[&str],
+) -> serde_json::Value {
+    let args = [
         "novelty",
         "--dataset",
         s(ds),
@@ -58,7 +70,8 @@ fn accuracies(ds: &Path, name: &str, known: &str, protocol: &str) -> serde_json:
         protocol,
         "--quiet",
         "--json",
-    ]);
+    ];
+    let out = ok(&[&args[..], extra].concat());
     let v: serde_json::Value = serde_json::from_slice(&out).expect("JSON");
     v["experiments"][0].clone()
 }
@@ -99,6 +112,66 @@ fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_c
     // it is found known; the attempts after a misfire (the drag) are where the two differ.
     let dir = tmp("judged");
     let ds = policy_eval(&dir, "accurate", "scenes/voxsim-judged.ron", "1000");
+    paper_findings_in_a(&ds);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The VoxSim logs of 122521, imported into `dir/voxsim`.
+fn voxsim_logs(dir: &Path) -> PathBuf {
+    let logs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
+    assert!(
+        logs.is_dir(),
+        "this test reads the VoxSim logs in {} (CI always has them)",
+        logs.display()
+    );
+    let ds = dir.join("voxsim");
+    let import = ["import-voxsim", s(&logs), "--prefix", "122521"];
+    ok(&[&import[..], &["--out", s(&ds)]].concat());
+    ds
+}
+
+/// The spread of the cube's actions, `sqrt(sd_x^2 + sd_z^2)`, in a fingerprint's objects.
+fn cube_action_spread(objects: &serde_json::Value) -> f64 {
+    let sd = |axis: &str| {
+        objects["cube"]["features"][axis]["sd"]
+            .as_f64()
+            .expect("sd")
+    };
+    sd("action_x").hypot(sd("action_z"))
+}
+
+#[test]
+fn on_the_judged_scene_the_imprecise_policy_acts_as_voxsims_and_tells_the_paper_story() {
+    let dir = tmp("judged-imprecise");
+    let ds = imprecise_eval(&dir, "scenes/voxsim-judged.ron", "1000");
+    // its tremor spreads the cube's actions as VoxSim's imprecise policy did (13.4 and 10.1
+    // units, 16.7 together): the accurate policy's alone spread about 5, with a 30-unit
+    // tremor 43
+    let logs = voxsim_logs(&dir);
+    let fp = ok(&[
+        "fingerprint",
+        "--dataset",
+        s(&ds),
+        "--reference",
+        s(&logs),
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&fp).expect("JSON");
+    let (ours, theirs) = (
+        cube_action_spread(&v["objects"]),
+        cube_action_spread(&v["reference"]),
+    );
+    assert!(
+        (ours / theirs - 1.0).abs() < 0.15,
+        "cube actions spread {ours:.1} units, VoxSim's {theirs:.1}"
+    );
+    // the cells that a 30-unit tremor lost: the small cube known where the cube and the
+    // cylinder are both known without the VoxML features (H), the cylinder novel in C
+    let known = "cube,sphere,cylinder,capsule";
+    let h = accuracies_with(&ds, "H", known, "robust", &["--features", "no-voxml"]);
+    assert_eq!(acc(&h, "small_cube"), 1.0, "small cube not known: {h}");
+    let c = accuracies(&ds, "C", "cube,sphere,capsule", "robust");
+    assert!(acc(&c, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {c}");
     paper_findings_in_a(&ds);
     let _ = std::fs::remove_dir_all(&dir);
 }
