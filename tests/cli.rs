@@ -1,15 +1,9 @@
 //! The command line as a user runs it: outputs, JSON keys, and bad input refused whole.
 
 use std::path::PathBuf;
-use std::process::Command;
 
-fn stackplay(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_stackplay"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run stackplay")
-}
+mod common;
+use common::stackplay;
 
 fn tmp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("stackplay-cli-{}-{name}", std::process::id()))
@@ -118,23 +112,8 @@ fn objects_lists_every_object_file() {
 
 #[test]
 fn a_novelty_run_that_cannot_give_a_result_is_one_line_before_any_training() {
-    let logs =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
-    assert!(
-        logs.is_dir(),
-        "this test reads the VoxSim logs in {} (CI always has them)",
-        logs.display()
-    );
     let ds = tmp("voxsim");
-    let o = stackplay(&[
-        "import-voxsim",
-        logs.to_str().expect("utf8"),
-        "--prefix",
-        "122521",
-        "--out",
-        ds.to_str().expect("utf8"),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    common::imported_voxsim_logs(&ds);
     let out = tmp("novelty-out");
     for (arg, says) in [
         ("--reps=0", "0 repetitions of 500 epochs"),

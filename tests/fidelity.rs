@@ -2,7 +2,8 @@
 //! (`scenes/voxsim.ron`) and the robust novelty rule, a small cube is a known cube, a
 //! capsule and a cylinder are novel; on the judged scene (`scenes/voxsim-judged.ron`) the
 //! same with the accurate policy, and with an imprecise one whose actions spread as those
-//! of VoxSim's logs. And the behavioural fingerprint, with its bad input refused. (The remedy for a uniform known class is tested on hand-made classes in
+//! of VoxSim's logs. And the behavioural fingerprint, with its bad input refused. (The
+//! remedy for a uniform known class is tested on hand-made classes in
 //! `src/novelty/detect.rs`.)
 
 use std::path::{Path, PathBuf};
@@ -116,20 +117,6 @@ fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_c
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The VoxSim logs of 122521, imported into `dir/voxsim`.
-fn voxsim_logs(dir: &Path) -> PathBuf {
-    let logs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
-    assert!(
-        logs.is_dir(),
-        "this test reads the VoxSim logs in {} (CI always has them)",
-        logs.display()
-    );
-    let ds = dir.join("voxsim");
-    let import = ["import-voxsim", s(&logs), "--prefix", "122521"];
-    ok(&[&import[..], &["--out", s(&ds)]].concat());
-    ds
-}
-
 /// The spread of the cube's actions, `sqrt(sd_x^2 + sd_z^2)`, in a fingerprint's objects.
 fn cube_action_spread(objects: &serde_json::Value) -> f64 {
     let sd = |axis: &str| {
@@ -147,7 +134,8 @@ fn on_the_judged_scene_the_imprecise_policy_acts_as_voxsims_and_tells_the_paper_
     // its tremor spreads the cube's actions as VoxSim's imprecise policy did (13.4 and 10.1
     // units, 16.7 together): the accurate policy's alone spread about 5, with a 30-unit
     // tremor 43
-    let logs = voxsim_logs(&dir);
+    let logs = dir.join("voxsim");
+    common::imported_voxsim_logs(&logs);
     let fp = ok(&[
         "fingerprint",
         "--dataset",

@@ -11,16 +11,7 @@ use stackplay::novelty::encode::FeatureSet;
 use stackplay::novelty::experiment::{ExperimentSpec, run_experiment};
 use stackplay::novelty::suite::{Suite, suite_path};
 
-/// The folder with the 122521 files; fails the test with a clear message when it is absent.
-fn reference_dir() -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
-    assert!(
-        dir.join("122521-2cubes.csv").exists(),
-        "the VoxSim reference logs are not at {} (put the project's shared/ folder beside the checkout)",
-        dir.display()
-    );
-    dir
-}
+mod common;
 
 fn temp(tag: &str) -> PathBuf {
     std::env::temp_dir().join(format!("stackplay-it-{tag}-{}", std::process::id()))
@@ -37,7 +28,7 @@ const EXACT_FIRST: [[f64; 5]; 5] = [
 
 #[test]
 fn cca_on_122521_matches_the_exact_table() {
-    let dir = reference_dir();
+    let dir = common::voxsim_logs();
     let ds = import_voxsim(&dir, "122521").expect("import");
     let t = cca_table(&ds, 1000, 2).expect("cca");
     for (i, expected_row) in EXACT_FIRST.iter().enumerate() {
@@ -62,7 +53,7 @@ fn cca_on_122521_matches_the_exact_table() {
 
 #[test]
 fn import_export_round_trip_on_122521() {
-    let dir = reference_dir();
+    let dir = common::voxsim_logs();
     let out = temp("rt");
     let ds = import_voxsim_to(&dir, "122521", &out.join("ds")).expect("import");
     let rows: Vec<usize> = ds.objects.iter().map(|o| o.records.len()).collect();
@@ -81,7 +72,7 @@ fn import_export_round_trip_on_122521() {
 /// to run, so this checks the method, not one lucky draw.
 #[test]
 fn reference_protocol_reproduces_experiments_a_to_h() {
-    let dir = reference_dir();
+    let dir = common::voxsim_logs();
     let ds = import_voxsim(&dir, "122521").expect("import");
     let mut template = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
     template.threshold = 20.0;

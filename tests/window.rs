@@ -443,12 +443,7 @@ fn the_panels_train_and_evaluate_leaving_the_bytes_the_cli_leaves() {
 
 #[test]
 fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
-    let voxsim = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
-    assert!(
-        voxsim.join("122521-2cubes.csv").exists(),
-        "the VoxSim reference logs are not at {} (put the project's shared/ folder beside the checkout)",
-        voxsim.display()
-    );
+    let voxsim = common::voxsim_logs();
     let dir = tmp("novelty");
     let script = format!(
         r#"[

@@ -32,6 +32,31 @@ pub fn ok(args: &[&str]) -> Vec<u8> {
     o.stdout
 }
 
+/// The VoxSim logs of dataset 122521 (`../shared/voxsim-reference/122521`); fails the
+/// test, saying where it looked, when they are absent (CI always has them).
+pub fn voxsim_logs() -> PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/voxsim-reference/122521");
+    assert!(
+        dir.join("122521-2cubes.csv").exists(),
+        "the VoxSim reference logs are not at {} (put the project's shared/ folder beside the checkout)",
+        dir.display()
+    );
+    dir
+}
+
+/// The VoxSim logs of 122521 imported (`stackplay import-voxsim`) as the dataset `out`.
+pub fn imported_voxsim_logs(out: &Path) {
+    let logs = voxsim_logs();
+    ok(&[
+        "import-voxsim",
+        s(&logs),
+        "--prefix",
+        "122521",
+        "--out",
+        s(out),
+    ]);
+}
+
 /// A path as a command-line argument.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf8 path")
