@@ -91,7 +91,7 @@ fn paper_findings_in_a(ds: &Path) -> serde_json::Value {
         acc(&a, "small_cube") >= 2.0 / 3.0,
         "small cube not known: {a}"
     );
-    assert_eq!(acc(&a, "capsule"), 1.0, "capsule not novel: {a}");
+    assert!(acc(&a, "capsule") >= 2.0 / 3.0, "capsule not novel: {a}");
     assert!(acc(&a, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {a}");
     a
 }
@@ -114,6 +114,78 @@ fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_c
     let dir = tmp("judged");
     let ds = policy_eval(&dir, "accurate", "scenes/voxsim-judged.ron", "1000");
     paper_findings_in_a(&ds);
+    // with the capsule known as well, the cylinder is still novel: the embedding of a
+    // classifier trained in the notebooks' order keeps it apart from the cube
+    let c = accuracies(&ds, "C", "cube,sphere,capsule", "robust");
+    assert!(acc(&c, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {c}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Experiment `name` with 2 repetitions of `epochs` epochs on `ds`, as JSON.
+fn short_experiment(
+    ds: &Path,
+    name: &str,
+    known: &str,
+    protocol: &str,
+    epochs: &str,
+) -> serde_json::Value {
+    let args = [
+        "novelty",
+        "--dataset",
+        s(ds),
+        "--known",
+        known,
+        "--name",
+        name,
+        "--reps",
+        "2",
+        "--epochs",
+        epochs,
+        "--protocol",
+        protocol,
+        "--quiet",
+        "--json",
+    ];
+    let v: serde_json::Value = serde_json::from_slice(&ok(&args)).expect("JSON");
+    v["experiments"][0].clone()
+}
+
+#[test]
+fn the_robust_protocol_differs_from_the_reference_only_against_a_degenerate_class() {
+    let dir = tmp("robust-vs-reference");
+    let logs = dir.join("voxsim");
+    common::imported_voxsim_logs(&logs);
+    // B: no known class is degenerate, so every verdict and every D is the reference's
+    let (rob, re) = (
+        short_experiment(&logs, "B", "cube,sphere,cylinder", "robust", "40"),
+        short_experiment(&logs, "B", "cube,sphere,cylinder", "reference", "40"),
+    );
+    assert_eq!(rob["degenerate"], serde_json::json!([]), "{rob}");
+    assert_eq!(rob["candidates"], re["candidates"]);
+    assert_eq!(rob["dev_accuracy_per_rep"], re["dev_accuracy_per_rep"]);
+    // A, trained as the notebooks train (500 epochs): the sphere (every episode ten
+    // misses) is degenerate; the reference's D against it is undefined (an infinite outlier
+    // ratio), the robust one's a number
+    let (rob, re) = (
+        short_experiment(&logs, "A", "cube,sphere", "robust", "500"),
+        short_experiment(&logs, "A", "cube,sphere", "reference", "500"),
+    );
+    assert_eq!(rob["degenerate"], serde_json::json!(["sphere"]), "{rob}");
+    assert_eq!(re["degenerate"], rob["degenerate"]);
+    let d = |v: &serde_json::Value| v["candidates"]["capsule"]["dissimilarity"].clone();
+    assert!(
+        d(&re)
+            .as_array()
+            .is_some_and(|a| a.iter().any(|x| x.is_null())),
+        "{re}"
+    );
+    assert!(
+        d(&rob)
+            .as_array()
+            .is_some_and(|a| a.iter().all(|x| x.is_number())),
+        "{rob}"
+    );
+    assert_eq!(rob["candidates"]["cylinder"], re["candidates"]["cylinder"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

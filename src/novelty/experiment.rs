@@ -39,11 +39,10 @@ pub enum Protocol {
     /// The paper's text: ReLU, shuffled batches of 10 episodes, standardized inputs for
     /// votes and embeddings, outliers kept when z is undefined, `D = OR x cos / (base x sum rho_S)`.
     Paper,
-    /// The notebooks' method with a remedy for degenerate known classes (a class whose
-    /// embeddings have no spread takes the known classes' mean within-class spread, and one
-    /// without outliers the smallest outlier mass it could have shown; each case is reported
-    /// as `degenerate`), and its batches of 100 shuffled every epoch so that every known
-    /// class is trained.
+    /// The notebooks' method, their training included, with a remedy for degenerate known
+    /// classes: a class whose embeddings have no spread takes the known classes' mean
+    /// within-class spread, and one without outliers the smallest outlier mass it could
+    /// have shown; each case is reported as `degenerate`.
     Robust,
 }
 
@@ -59,16 +58,14 @@ impl Protocol {
     /// Training configuration for `epochs` epochs.
     pub fn train_config(self, epochs: usize) -> TrainConfig {
         match self {
-            Protocol::Reference => TrainConfig {
+            // The robust protocol keeps the notebooks' fixed order, in which the last known
+            // classes are partly trained (the last partial batch is dropped): with every
+            // class fully trained (batches shuffled every epoch) the embedding moved the
+            // cylinder onto the cube (novel in A of the VoxSim logs in 1 of 10 repetitions
+            // instead of 9, in C of the judged scene's accurate evaluation in 6 instead of
+            // 10; README, "Fidelity to VoxSim").
+            Protocol::Reference | Protocol::Robust => TrainConfig {
                 epochs,
-                ..TrainConfig::default()
-            },
-            // batches of 100 drawn in a fresh (seeded) order every epoch: in the notebooks'
-            // fixed order, with the last partial batch dropped, the last known class is
-            // barely trained when there are three or four
-            Protocol::Robust => TrainConfig {
-                epochs,
-                shuffle: true,
                 ..TrainConfig::default()
             },
             Protocol::Paper => TrainConfig {
