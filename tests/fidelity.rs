@@ -121,7 +121,7 @@ fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_c
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Experiment `name` with 2 repetitions of `epochs` epochs on `ds`, as JSON.
+/// Experiment `name` with 3 repetitions of `epochs` epochs on `ds`, as JSON.
 fn short_experiment(
     ds: &Path,
     name: &str,
@@ -129,25 +129,7 @@ fn short_experiment(
     protocol: &str,
     epochs: &str,
 ) -> serde_json::Value {
-    let args = [
-        "novelty",
-        "--dataset",
-        s(ds),
-        "--known",
-        known,
-        "--name",
-        name,
-        "--reps",
-        "2",
-        "--epochs",
-        epochs,
-        "--protocol",
-        protocol,
-        "--quiet",
-        "--json",
-    ];
-    let v: serde_json::Value = serde_json::from_slice(&ok(&args)).expect("JSON");
-    v["experiments"][0].clone()
+    accuracies_with(ds, name, known, protocol, &["--epochs", epochs])
 }
 
 #[test]
