@@ -83,15 +83,15 @@ fn acc(e: &serde_json::Value, object: &str) -> f64 {
         .expect("accuracy")
 }
 
-/// Experiment A (robust, 3 repetitions) on `ds`, checked for the paper's findings: the
-/// small cube known, the capsule and the cylinder novel.
-fn paper_findings_in_a(ds: &Path) -> serde_json::Value {
-    let a = accuracies(ds, "A", "cube,sphere", "robust");
+/// Experiment A (robust, 3 repetitions, with `extra` arguments) on `ds`, checked for the
+/// paper's findings: the small cube known, the capsule and the cylinder novel.
+fn paper_findings_in_a(ds: &Path, extra: &[&str]) -> serde_json::Value {
+    let a = accuracies_with(ds, "A", "cube,sphere", "robust", extra);
     assert!(
         acc(&a, "small_cube") >= 2.0 / 3.0,
         "small cube not known: {a}"
     );
-    assert!(acc(&a, "capsule") >= 2.0 / 3.0, "capsule not novel: {a}");
+    assert_eq!(acc(&a, "capsule"), 1.0, "capsule not novel: {a}");
     assert!(acc(&a, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {a}");
     a
 }
@@ -100,7 +100,7 @@ fn paper_findings_in_a(ds: &Path) -> serde_json::Value {
 fn with_voxsim_noise_the_robust_rule_finds_the_small_cube_known_and_the_others_novel() {
     let dir = tmp("noise");
     let ds = imprecise_eval(&dir, "scenes/voxsim.ron", "1000");
-    let a = paper_findings_in_a(&ds);
+    let a = paper_findings_in_a(&ds, &[]);
     // the robust protocol reports degenerate known classes whenever it meets one (here the
     // sphere, every episode ten misses, in some repetitions); the key is always there
     assert!(a["degenerate"].is_array(), "{a}");
@@ -113,10 +113,13 @@ fn with_voxsim_judging_imitated_an_accurate_policy_tells_the_cylinder_from_the_c
     // it is found known; the attempts after a misfire (the drag) are where the two differ.
     let dir = tmp("judged");
     let ds = policy_eval(&dir, "accurate", "scenes/voxsim-judged.ron", "1000");
-    paper_findings_in_a(&ds);
+    // each classifier trained until a mean loss of 0.001, as `stackplay paper` trains them
+    // (with 500 epochs the capsule's D in A's first repetition is 12.5, below T)
+    let until = ["--until-loss", "0.001"];
+    paper_findings_in_a(&ds, &until);
     // with the capsule known as well, the cylinder is still novel: the embedding of a
     // classifier trained in the notebooks' order keeps it apart from the cube
-    let c = accuracies(&ds, "C", "cube,sphere,capsule", "robust");
+    let c = accuracies_with(&ds, "C", "cube,sphere,capsule", "robust", &until);
     assert!(acc(&c, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {c}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -214,7 +217,7 @@ fn on_the_judged_scene_the_imprecise_policy_acts_as_voxsims_and_tells_the_paper_
     assert_eq!(acc(&h, "small_cube"), 1.0, "small cube not known: {h}");
     let c = accuracies(&ds, "C", "cube,sphere,capsule", "robust");
     assert!(acc(&c, "cylinder") >= 2.0 / 3.0, "cylinder not novel: {c}");
-    paper_findings_in_a(&ds);
+    paper_findings_in_a(&ds, &[]);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
