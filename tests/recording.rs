@@ -65,16 +65,33 @@ impl Loaded {
             .collect()
     }
 
-    /// Rows logged over time at `path` (each TextLog entry is one row); static data aside.
-    fn rows(&self, path: &str) -> usize {
+    /// `f` of every chunk logged over time at `path` (static data aside).
+    fn over_time<T>(&self, path: &str, f: impl Fn(&rerun::log::Chunk) -> T) -> Vec<T> {
         let path = EntityPath::from(path);
         let engine = self.data.storage_engine();
         engine
             .store()
             .iter_physical_chunks()
             .filter(|c| c.entity_path() == &path && !c.is_static())
-            .map(|c| c.num_rows())
-            .sum()
+            .map(|c| f(c))
+            .collect()
+    }
+
+    /// Rows logged over time at `path` (each TextLog entry is one row).
+    fn rows(&self, path: &str) -> usize {
+        self.over_time(path, |c| c.num_rows()).into_iter().sum()
+    }
+
+    /// The archetypes logged over time at `path` (`rerun.archetypes.Boxes3D`, ...).
+    fn archetypes(&self, path: &str) -> BTreeSet<String> {
+        self.over_time(path, |c| {
+            c.component_descriptors()
+                .filter_map(|d| d.archetype.map(|a| a.to_string()))
+                .collect::<Vec<_>>()
+        })
+        .into_iter()
+        .flatten()
+        .collect()
     }
 
     fn assert_has(&self, wanted: &[&str]) {
@@ -410,20 +427,26 @@ fn the_recording_does_not_depend_on_the_thread_count() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The window's recording toggle: jobs started while it is on go to its file, with the
-/// same entity tree as `stackplay train --rerun`; jobs after it is turned off do not.
+/// The window's recording toggle: the scene's attempts from the moment it is turned on
+/// (a change of theme included) and the jobs started while it is on go to its file, with
+/// the same entity tree as `stackplay train --rerun`; nothing after it is turned off does.
 #[cfg(feature = "gui")]
 #[test]
-fn the_window_records_the_jobs_it_runs_while_the_toggle_is_on() {
+fn the_window_records_the_session_while_the_toggle_is_on() {
     let dir = tmp("gui");
     let script = dir.join("script.ron");
     std::fs::write(
         &script,
         r#"[
-            Record("jobs.rrd"),
+            ClickAction(500.0, 500.0),
+            Record("session.rrd"),
+            ClickAction(500.0, 500.0),
+            SelectObject("capsule"),
+            ClickAction(500.0, 500.0),
             Train(preset: "accurate", steps: 200, seed: 0, out: "pol"),
             WaitJob,
             Record(None),
+            ClickAction(500.0, 500.0),
             Train(preset: "accurate", steps: 50, seed: 1, out: "pol2"),
             WaitJob,
             Quit,
@@ -446,7 +469,7 @@ fn the_window_records_the_jobs_it_runs_while_the_toggle_is_on() {
         dir.join("pol2/policy.json").exists(),
         "the second training ran"
     );
-    let rec = Loaded::read(&dir.join("jobs.rrd"));
+    let rec = Loaded::read(&dir.join("session.rrd"));
     rec.assert_has(&WORLD);
     rec.assert_has(&["attempts", "training/reward", "training/critic_loss"]);
     rec.assert_timelines(&["sim_time", "attempt", "episode", "train_step"]);
@@ -455,6 +478,19 @@ fn the_window_records_the_jobs_it_runs_while_the_toggle_is_on() {
         200,
         "the first training's steps, none of the second's"
     );
+    assert_eq!(
+        rec.rows("attempts"),
+        202,
+        "the two clicks while recording and the first training's 200 attempts"
+    );
+    let theme = rec.archetypes("world/theme");
+    for a in [
+        "rerun.archetypes.Boxes3D",
+        "rerun.archetypes.Capsules3D",
+        "rerun.archetypes.Clear",
+    ] {
+        assert!(theme.contains(a), "{a} at world/theme: {theme:?}");
+    }
     rec.assert_blueprint();
     let _ = std::fs::remove_dir_all(&dir);
 }

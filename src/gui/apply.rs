@@ -153,36 +153,49 @@ fn start_job(world: &mut World, c: &UiCommand) {
     }
 }
 
-/// Turns the recording of jobs on (to `path`) or off (writing the file).
+/// Turns the recording of the session on (to `path`: the window's world from now on and
+/// every job started while it is on) or off (writing the file).
 fn record(world: &mut World, path: Option<String>) {
-    let mut jobs = world.resource_mut::<Jobs>();
-    let message = match (path, jobs.recorder.is_some()) {
-        (Some(_), true) => "already recording".to_owned(),
-        (Some(p), false) => {
-            let options = crate::recording::RecorderOptions {
-                file: Some(std::path::PathBuf::from(&p)),
-                every: 1,
-                application: "stackplay gui",
-                ..Default::default()
-            };
-            match crate::recording::Recorder::open(&options) {
-                Ok(opened) => match opened.recorder {
-                    Some(r) => {
-                        jobs.recorder = Some((r, p.clone()));
-                        format!("recording jobs to {p}")
-                    }
-                    None => format!("cannot record to {p}: {}", opened.warnings.join("; ")),
-                },
-                Err(e) => format!("cannot record: {e}"),
-            }
-        }
-        (None, _) => match jobs.finish_recording() {
-            Ok(Some(p)) => format!("recording written to {p}"),
-            Ok(None) => "not recording".to_owned(),
-            Err(e) => e,
-        },
+    let message = match path {
+        Some(p) => start_recording(world, p),
+        None => stop_recording(world),
     };
     hint(world, message);
+}
+
+fn start_recording(world: &mut World, path: String) -> String {
+    if world.resource::<Jobs>().recorder.is_some() {
+        return "already recording".to_owned();
+    }
+    let options = crate::recording::RecorderOptions {
+        file: Some(std::path::PathBuf::from(&path)),
+        every: 1,
+        application: "stackplay gui",
+        ..Default::default()
+    };
+    match crate::recording::Recorder::open(&options) {
+        Ok(opened) => match opened.recorder {
+            Some(r) => {
+                r.record_live(world);
+                world.resource_mut::<Jobs>().recorder = Some((r, path.clone()));
+                format!("recording the session to {path}")
+            }
+            None => format!("cannot record to {path}: {}", opened.warnings.join("; ")),
+        },
+        Err(e) => format!("cannot record: {e}"),
+    }
+}
+
+fn stop_recording(world: &mut World) -> String {
+    if world.resource::<Jobs>().job_is_recording() {
+        return super::jobs::RECORDING_BUSY.to_owned();
+    }
+    crate::recording::capture::stop_live(world);
+    match world.resource_mut::<Jobs>().finish_recording() {
+        Ok(Some(p)) => format!("recording written to {p}"),
+        Ok(None) => "not recording".to_owned(),
+        Err(e) => e,
+    }
 }
 
 fn fast_forward(world: &mut World, on: bool) {

@@ -69,7 +69,8 @@ pub enum UiCommand {
     WatchTraining(bool),
     /// Import original VoxSim logs (folder, file prefix) into a dataset directory.
     ImportVoxsim(String, String, String),
-    /// Record jobs started from now on to this .rrd file (`None`: stop and write it).
+    /// Record the session from now on to this .rrd file: the scene, and every job started
+    /// while it records (`None`: stop and write it).
     Record(Option<String>),
     /// Close the workbench.
     Quit,

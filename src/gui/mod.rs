@@ -274,6 +274,7 @@ fn finish_on_exit(world: &mut World, mut cursor: Local<MessageCursor<AppExit>>) 
     if !exiting {
         return;
     }
+    crate::recording::capture::stop_live(world);
     jobs::stop_on_exit(&mut world.resource_mut::<jobs::Jobs>());
     if !world.resource::<Stats>().frame_ms.is_empty() {
         world.resource::<Stats>().write(world);
@@ -321,6 +322,7 @@ impl Plugin for WorkbenchPlugin {
             .add_systems(Update, (observe_cycle, jobs::poll_jobs).after(DriveSet))
             .add_systems(EguiPrimaryContextPass, panels::panels)
             .add_systems(Last, (count_frames, finish_on_exit).chain());
+        crate::recording::capture::allow_live(app);
         let compiling = PipelinesCompiling::default();
         app.insert_resource(compiling.clone());
         if let Some(render) = app.get_sub_app_mut(bevy::render::RenderApp) {

@@ -266,14 +266,18 @@ fn recording_ui(ui: &mut egui::Ui, jobs: &Jobs, out: &mut Vec<UiCommand>) {
         .unwrap_or_else(|| "session.rrd".to_owned());
     match &jobs.recorder {
         Some((_, at)) => {
-            ui.label(format!("recording jobs to {at}"));
+            ui.label(format!("recording to {at}"));
             if ui.button("Stop recording").clicked() {
                 out.push(UiCommand::Record(None));
             }
         }
         None => {
             ui.add(egui::TextEdit::singleline(&mut path).desired_width(140.0));
-            if ui.button("Record jobs").clicked() {
+            if ui
+                .button("Record")
+                .on_hover_text("the scene from now on, and every job started while recording")
+                .clicked()
+            {
                 out.push(UiCommand::Record(Some(path.clone())));
             }
         }

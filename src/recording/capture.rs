@@ -4,6 +4,7 @@
 
 use std::sync::Arc;
 
+use bevy::ecs::system::SystemParam;
 use bevy::prelude::*;
 
 use crate::objects::ObjectDef;
@@ -24,6 +25,8 @@ pub enum WorldEvent {
     },
     /// An episode began.
     Episode { t: f64, started: EpisodeStarted },
+    /// The theme changed to another object (a window's choice) before an episode.
+    Theme { t: f64, theme: Box<ObjectDef> },
     /// The theme's pose after a physics step.
     Pose { t: f64, pose: Transform },
     /// The theme was released.
@@ -48,6 +51,8 @@ struct Capture {
     every: u64,
     batch: Vec<WorldEvent>,
     seconds: f64,
+    /// The theme last told (a window can change it between episodes).
+    theme: String,
 }
 
 impl Drop for Capture {
@@ -59,59 +64,124 @@ impl Drop for Capture {
     }
 }
 
-/// Adds capturing to an environment's App (after [`crate::sim::StackingPlugin`]).
-pub fn attach(app: &mut App, sink: Arc<dyn WorldBatches>, order: u64, every: u32) {
-    let settings = app.world().resource::<SimSettings>().clone();
-    let (lo, _) = crate::sim::geometry::local_aabb(&settings.destination.shape);
-    let begin = WorldEvent::Begin {
-        destination: Box::new(settings.destination.clone()),
-        theme: Box::new(settings.theme.clone()),
-        destination_pose: Transform::from_xyz(0.0, -lo.y, 0.0),
-    };
-    app.insert_resource(Capture {
-        sink,
-        order,
-        every: u64::from(every.max(1)),
-        batch: vec![begin],
-        seconds: 0.0,
-    })
-    .add_systems(SimStep, capture.in_set(CycleSet::Observe));
+impl Capture {
+    /// A capture whose first event tells the environment's objects as `settings` has them.
+    fn new(settings: &SimSettings, sink: Arc<dyn WorldBatches>, order: u64, every: u32) -> Self {
+        let (lo, _) = crate::sim::geometry::local_aabb(&settings.destination.shape);
+        let begin = WorldEvent::Begin {
+            destination: Box::new(settings.destination.clone()),
+            theme: Box::new(settings.theme.clone()),
+            destination_pose: Transform::from_xyz(0.0, -lo.y, 0.0),
+        };
+        Self {
+            sink,
+            order,
+            every: u64::from(every.max(1)),
+            batch: vec![begin],
+            seconds: 0.0,
+            theme: settings.theme.pred.clone(),
+        }
+    }
+
+    /// Takes what one physics step published; an attempt's end hands its batch in.
+    fn observe(&mut self, seen: &mut Seen) {
+        let t = seen.clock.seconds();
+        self.seconds = t;
+        let mut pose_due = seen.clock.steps.is_multiple_of(self.every);
+        for m in seen.started.read() {
+            if m.object != self.theme && seen.settings.theme.pred == m.object {
+                self.theme.clone_from(&m.object);
+                self.batch.push(WorldEvent::Theme {
+                    t,
+                    theme: Box::new(seen.settings.theme.clone()),
+                });
+            }
+            self.batch.push(WorldEvent::Episode {
+                t,
+                started: m.clone(),
+            });
+            pose_due = true;
+        }
+        for m in seen.released.read() {
+            self.batch.push(WorldEvent::Released { t, released: *m });
+            pose_due = true;
+        }
+        let ended: Vec<AttemptResult> = seen.finished.read().map(|m| m.0).collect();
+        if (pose_due || !ended.is_empty())
+            && let Ok(pose) = seen.theme.single()
+        {
+            self.batch.push(WorldEvent::Pose { t, pose: *pose });
+        }
+        if ended.is_empty() {
+            return;
+        }
+        for result in ended {
+            self.batch.push(WorldEvent::Finished { t, result });
+        }
+        let batch = std::mem::take(&mut self.batch);
+        self.sink.push(self.order, batch);
+    }
 }
 
-fn capture(
-    mut cap: ResMut<Capture>,
-    clock: Res<SimClock>,
-    mut started: MessageReader<EpisodeStarted>,
-    mut released: MessageReader<Released>,
-    mut finished: MessageReader<AttemptFinished>,
-    theme: Query<&Transform, With<Theme>>,
-) {
-    let t = clock.seconds();
-    cap.seconds = t;
-    let mut pose_due = clock.steps.is_multiple_of(cap.every);
-    for m in started.read() {
-        cap.batch.push(WorldEvent::Episode {
-            t,
-            started: m.clone(),
-        });
-        pose_due = true;
+/// What a physics step published, as a capture reads it.
+#[derive(SystemParam)]
+struct Seen<'w, 's> {
+    clock: Res<'w, SimClock>,
+    settings: Res<'w, SimSettings>,
+    started: MessageReader<'w, 's, EpisodeStarted>,
+    released: MessageReader<'w, 's, Released>,
+    finished: MessageReader<'w, 's, AttemptFinished>,
+    theme: Query<'w, 's, &'static Transform, With<Theme>>,
+}
+
+/// Adds capturing to an environment's App (after [`crate::sim::StackingPlugin`]).
+pub fn attach(app: &mut App, sink: Arc<dyn WorldBatches>, order: u64, every: u32) {
+    let state = Capture::new(app.world().resource::<SimSettings>(), sink, order, every);
+    app.insert_resource(state)
+        .add_systems(SimStep, capture.in_set(CycleSet::Observe));
+}
+
+fn capture(mut cap: ResMut<Capture>, mut seen: Seen) {
+    cap.observe(&mut seen);
+}
+
+/// A capture a running App turns on and off (the window's *Record* toggle); none at first.
+#[derive(Resource, Default)]
+pub struct LiveCapture(Option<Capture>);
+
+impl LiveCapture {
+    /// Whether it is capturing.
+    pub fn is_on(&self) -> bool {
+        self.0.is_some()
     }
-    for m in released.read() {
-        cap.batch.push(WorldEvent::Released { t, released: *m });
-        pose_due = true;
+}
+
+/// Lets `app` capture while it runs: [`start_live`] and [`stop_live`] turn it on and off.
+pub fn allow_live(app: &mut App) {
+    app.init_resource::<LiveCapture>()
+        .add_systems(SimStep, capture_live.in_set(CycleSet::Observe));
+}
+
+/// Starts capturing `world` (an App given [`allow_live`]) into `sink`, from its objects now.
+pub fn start_live(world: &mut World, sink: Arc<dyn WorldBatches>, order: u64, every: u32) {
+    let state = Capture::new(world.resource::<SimSettings>(), sink, order, every);
+    world.insert_resource(LiveCapture(Some(state)));
+}
+
+/// Stops the live capture, handing in what it holds.
+pub fn stop_live(world: &mut World) {
+    if let Some(mut live) = world.get_resource_mut::<LiveCapture>() {
+        live.0 = None;
     }
-    let ended: Vec<AttemptResult> = finished.read().map(|m| m.0).collect();
-    if (pose_due || !ended.is_empty())
-        && let Ok(pose) = theme.single()
-    {
-        cap.batch.push(WorldEvent::Pose { t, pose: *pose });
+}
+
+fn capture_live(mut live: ResMut<LiveCapture>, mut seen: Seen) {
+    match live.0.as_mut() {
+        Some(cap) => cap.observe(&mut seen),
+        None => {
+            seen.started.clear();
+            seen.released.clear();
+            seen.finished.clear();
+        }
     }
-    if ended.is_empty() {
-        return;
-    }
-    for result in ended {
-        cap.batch.push(WorldEvent::Finished { t, result });
-    }
-    let batch = std::mem::take(&mut cap.batch);
-    cap.sink.push(cap.order, batch);
 }

@@ -326,6 +326,13 @@ impl Recorder {
         EnvHooks::none().with(Arc::new(world::WorldHook::new(self.clone(), context)))
     }
 
+    /// Starts recording a running App's world (one given [`capture::allow_live`]) as a run of
+    /// its own, until [`capture::stop_live`]: the window's *Record* toggle.
+    pub fn record_live(&self, world: &mut bevy::ecs::world::World) {
+        let hook = world::WorldHook::new(self.clone(), Context::Run);
+        capture::start_live(world, hook.batches(), 0, hook.every());
+    }
+
     /// An observer that records a training run's curves (`training/...`), rewards divided
     /// by `reward_scale` back to world units.
     pub fn training(&self, reward_scale: f32) -> TrainingRecorder {

@@ -105,6 +105,16 @@ pub(super) fn log_world(
     );
 }
 
+/// Replaces the theme's shape from simulated second `sim` and attempt `attempt` on (its
+/// pose comes again with the next step).
+pub(super) fn log_theme(rec: &RecordingStream, theme: &ObjectDef, sim: f64, attempt: i64) {
+    rec.reset_time();
+    rec.set_duration_secs("sim_time", sim);
+    rec.set_time_sequence("attempt", attempt);
+    let _ = rec.log("world/theme", &rerun::Clear::flat());
+    log_shape(rec, "world/theme", theme);
+}
+
 /// A 2-D tensor with named dimensions.
 pub(super) fn tensor(shape: Vec<u64>, values: Vec<f32>, dims: [&str; 2]) -> rerun::Tensor {
     let data = rerun::TensorData::new(shape, rerun::TensorBuffer::F32(values.into()));

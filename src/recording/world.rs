@@ -155,6 +155,12 @@ impl Emitter {
                 shapes::log_world(rec, &destination, &theme, &destination_pose);
                 object.clone_from(&theme.pred);
             }
+            WorldEvent::Theme { t, theme } => {
+                let when = self.when(offset, t);
+                self.columns.flush(&self.recorder.inner.rec);
+                shapes::log_theme(&self.recorder.inner.rec, &theme, when.sim, when.attempt);
+                object.clone_from(&theme.pred);
+            }
             WorldEvent::Episode { started, .. } => self.episode = i64::from(started.episode),
             WorldEvent::Pose { t, pose } => {
                 let when = self.when(offset, t);
@@ -165,8 +171,11 @@ impl Emitter {
                 self.attempts += 1;
                 let when = self.when(offset, t);
                 self.finished(when, object, &result);
+                // A run that starts while this one goes on (a job beside the window's
+                // world) continues the timelines after what has been told.
                 if let Ok(mut totals) = self.recorder.inner.totals.lock() {
                     totals.sim_seconds = totals.sim_seconds.max(when.sim);
+                    totals.attempts = totals.attempts.max(self.attempts);
                 }
             }
         }

@@ -322,11 +322,16 @@ impl Jobs {
         all
     }
 
+    /// Whether a running job records to the session's recording.
+    pub fn job_is_recording(&self) -> bool {
+        self.running.is_some() && self.recorder.is_some()
+    }
+
     /// Writes the recording and turns it off (refused while a job still records to it);
     /// the file's path, or `None` when nothing was being recorded.
     pub fn finish_recording(&mut self) -> Result<Option<String>, String> {
-        if self.running.is_some() && self.recorder.is_some() {
-            return Err("a job is recording: stop it or wait for it first".to_owned());
+        if self.job_is_recording() {
+            return Err(RECORDING_BUSY.to_owned());
         }
         let Some((r, path)) = self.recorder.take() else {
             return Ok(None);
@@ -345,6 +350,9 @@ impl Jobs {
         self.recorder.as_ref().map(|(r, _)| r.clone())
     }
 }
+
+/// Why the recording cannot be written yet.
+pub const RECORDING_BUSY: &str = "a job is recording: stop it or wait for it first";
 
 /// Takes each job's end as it comes and tells the person.
 pub fn poll_jobs(mut jobs: ResMut<Jobs>, mut session: ResMut<crate::gui::session::Session>) {
