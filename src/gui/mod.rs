@@ -7,6 +7,7 @@ pub mod command;
 mod egui_shader;
 pub mod jobs;
 pub mod panels;
+pub mod recent;
 pub mod resolution;
 pub mod session;
 pub mod view;

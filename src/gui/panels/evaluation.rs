@@ -7,6 +7,7 @@ use super::View;
 use super::plots::{self, EVAL_LINE};
 use crate::gui::command::{EvalCommand, UiCommand};
 use crate::gui::jobs::{JobKind, Jobs, read};
+use crate::gui::recent::{self, Recent};
 use crate::sim::summary::{RunSummary, episode_rewards};
 
 /// The evaluation form.
@@ -18,6 +19,8 @@ pub struct Form {
     steps: usize,
     seed: u64,
     out: String,
+    /// Policy directories under the working directory.
+    recent: Recent,
 }
 
 impl Default for Form {
@@ -28,6 +31,7 @@ impl Default for Form {
             steps: 1000,
             seed: 0,
             out: "datasets/mine".to_owned(),
+            recent: Recent::new(crate::agents::policy::POLICY_JSON),
         }
     }
 }
@@ -59,6 +63,7 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs) {
             {
                 f.policy = recent;
             }
+            recent::combo(ui, "recent-policies", &mut f.recent, &mut f.policy);
         });
         ui.end_row();
         ui.label("objects");

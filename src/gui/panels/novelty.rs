@@ -11,6 +11,7 @@ use crate::analysis::stats::wilson_ci95;
 use crate::gui::command::{NoveltyCommand, UiCommand};
 use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
 use crate::gui::jobs::{JobKind, Jobs, read};
+use crate::gui::recent::{self, Recent};
 use crate::novelty::encode::FeatureSet;
 use crate::novelty::experiment::{DEFAULT_THRESHOLD, Truth};
 
@@ -38,6 +39,8 @@ pub struct Form {
     voxsim: [String; 3],
     /// The experiment shown.
     shown: usize,
+    /// Dataset directories under the working directory.
+    recent: Recent,
 }
 
 impl Default for Form {
@@ -57,6 +60,7 @@ impl Default for Form {
             out: String::new(),
             voxsim: [String::new(), String::new(), "datasets/voxsim".to_owned()],
             shown: 0,
+            recent: Recent::new(crate::dataset::MANIFEST_FILE),
         }
     }
 }
@@ -136,6 +140,7 @@ fn dataset_ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiComm
         {
             f.dataset = p.display().to_string();
         }
+        recent::combo(ui, "recent-datasets", &mut f.recent, &mut f.dataset);
     });
     egui::CollapsingHeader::new("import VoxSim logs").show(ui, |ui| {
         for (label, text) in ["folder", "prefix", "to"].iter().zip(f.voxsim.iter_mut()) {
