@@ -428,8 +428,9 @@ fn the_recording_does_not_depend_on_the_thread_count() {
 }
 
 /// The window's recording toggle: the scene's attempts from the moment it is turned on
-/// (a change of theme included) and the jobs started while it is on go to its file, with
-/// the same entity tree as `stackplay train --rerun`; nothing after it is turned off does.
+/// (a change of theme included, and again after a recorded job) and the jobs started while
+/// it is on go to its file, with the same entity tree as `stackplay train --rerun`; nothing
+/// after it is turned off does.
 #[cfg(feature = "gui")]
 #[test]
 fn the_window_records_the_session_while_the_toggle_is_on() {
@@ -445,6 +446,7 @@ fn the_window_records_the_session_while_the_toggle_is_on() {
             ClickAction(500.0, 500.0),
             Train(preset: "accurate", steps: 200, seed: 0, out: "pol"),
             WaitJob,
+            ClickAction(500.0, 500.0),
             Record(None),
             ClickAction(500.0, 500.0),
             Train(preset: "accurate", steps: 50, seed: 1, out: "pol2"),
@@ -480,15 +482,12 @@ fn the_window_records_the_session_while_the_toggle_is_on() {
     );
     assert_eq!(
         rec.rows("attempts"),
-        202,
-        "the two clicks while recording and the first training's 200 attempts"
+        203,
+        "the three clicks while recording (one after the training) and the first training's 200 attempts"
     );
+    // The training world's theme is the cube: the capsule comes from the window's world.
     let theme = rec.archetypes("world/theme");
-    for a in [
-        "rerun.archetypes.Boxes3D",
-        "rerun.archetypes.Capsules3D",
-        "rerun.archetypes.Clear",
-    ] {
+    for a in ["rerun.archetypes.Capsules3D", "rerun.archetypes.Clear"] {
         assert!(theme.contains(a), "{a} at world/theme: {theme:?}");
     }
     rec.assert_blueprint();

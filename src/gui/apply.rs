@@ -146,9 +146,15 @@ fn start_job(world: &mut World, c: &UiCommand) {
         _ => Ok(()),
     };
     match started {
-        Ok(()) => world
-            .resource_mut::<PanelState>()
-            .show_job(c, &scene.file.themes),
+        Ok(()) => {
+            // A recorded job's world takes the recording's `world/` while it runs.
+            if world.resource::<Jobs>().job_is_recording() {
+                crate::recording::capture::stop_live(world);
+            }
+            world
+                .resource_mut::<PanelState>()
+                .show_job(c, &scene.file.themes);
+        }
         Err(e) => hint(world, e),
     }
 }

@@ -1,6 +1,7 @@
 //! The policy and dataset directories a person may want next in a form: those under the
 //! working directory (three levels down), the most recently written first.
 
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -10,49 +11,44 @@ use bevy_egui::egui;
 const DEPTH: usize = 3;
 /// How many are offered.
 const SHOWN: usize = 10;
-/// The most directories one scan opens (a frame must not wait on a large tree).
-const VISITS: usize = 400;
-/// How long a scan is kept before the next look (directories written meanwhile show up).
+/// The most directory entries one scan looks at (a menu must not wait on a large tree).
+const BUDGET: usize = 2000;
+/// How long a scan is kept while the menu stays open (directories written meanwhile show up).
 const FRESH: Duration = Duration::from_secs(3);
 
-/// Directories holding `marker` below `root`, newest `marker` first, at most `limit`.
-/// Hidden directories and `target` (cargo's build folder) are not entered, and at most
-/// 400 directories are opened.
+/// Directories holding `marker` below `root` (three levels down, nearer levels first),
+/// newest `marker` first, at most `limit`. Hidden directories, `target` (cargo's build
+/// folder) and symbolic links are not entered, and a scan stops after 2000 entries.
 pub fn find(root: &Path, marker: &str, limit: usize) -> Vec<PathBuf> {
     let mut found: Vec<(SystemTime, PathBuf)> = Vec::new();
-    let mut visits = VISITS;
-    walk(root, marker, DEPTH, &mut visits, &mut found);
+    let mut queue = VecDeque::from([(root.to_path_buf(), DEPTH)]);
+    let mut budget = BUDGET;
+    while let Some((dir, depth)) = queue.pop_front() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            if budget == 0 {
+                queue.clear();
+                break;
+            }
+            budget -= 1;
+            let name = entry.file_name();
+            let name = name.to_string_lossy();
+            let is_dir = entry.file_type().is_ok_and(|t| t.is_dir());
+            if name.starts_with('.') || name == "target" || !is_dir {
+                continue;
+            }
+            let path = entry.path();
+            match std::fs::metadata(path.join(marker)).and_then(|m| m.modified()) {
+                Ok(written) => found.push((written, path)),
+                Err(_) if depth > 1 => queue.push_back((path, depth - 1)),
+                Err(_) => {}
+            }
+        }
+    }
     found.sort_by(|a, b| b.0.cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
     found.into_iter().take(limit).map(|(_, p)| p).collect()
-}
-
-fn walk(
-    dir: &Path,
-    marker: &str,
-    depth: usize,
-    visits: &mut usize,
-    found: &mut Vec<(SystemTime, PathBuf)>,
-) {
-    if depth == 0 || *visits == 0 {
-        return;
-    }
-    *visits -= 1;
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let name = entry.file_name();
-        let name = name.to_string_lossy();
-        if name.starts_with('.') || name == "target" || !entry.file_type().is_ok_and(|t| t.is_dir())
-        {
-            continue;
-        }
-        let path = entry.path();
-        match std::fs::metadata(path.join(marker)).and_then(|m| m.modified()) {
-            Ok(written) => found.push((written, path)),
-            Err(_) => walk(&path, marker, depth - 1, visits, found),
-        }
-    }
 }
 
 /// The recent directories of one kind, looked for again when a form asks after a while.
@@ -87,15 +83,16 @@ impl Recent {
     }
 }
 
-/// A "recent" list beside a path field: choosing one puts it in `path`.
+/// A "recent" menu beside a path field: choosing one puts it in `path`. The directories
+/// are looked for only while the menu is open.
 pub fn combo(ui: &mut egui::Ui, id: &str, recent: &mut Recent, path: &mut String) {
-    let paths = recent.paths();
-    if paths.is_empty() {
-        return;
-    }
     egui::ComboBox::from_id_salt(id)
         .selected_text("recent")
         .show_ui(ui, |ui| {
+            let paths = recent.paths();
+            if paths.is_empty() {
+                ui.label("none under the working directory");
+            }
             for p in paths {
                 ui.selectable_value(path, p.clone(), p);
             }
@@ -138,6 +135,11 @@ mod tests {
             .collect();
         assert_eq!(rel, ["policies/new", "recordings/runs/mid", "policies/old"]);
         assert_eq!(find(&root, "policy.json", 2).len(), 2);
+        // Unmarked directories beside them (60, within a scan's budget) change nothing.
+        for i in 0..30 {
+            std::fs::create_dir_all(root.join(format!("aaa/{i}/{i}"))).expect("dir");
+        }
+        assert_eq!(find(&root, "policy.json", 10).len(), 3);
         assert!(find(&root, "manifest.json", 10).is_empty());
         let _ = std::fs::remove_dir_all(&root);
     }

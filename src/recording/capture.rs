@@ -53,7 +53,13 @@ struct Capture {
     seconds: f64,
     /// The theme last told (a window can change it between episodes).
     theme: String,
+    /// The environment's clock when the capture began (a window's runs on before).
+    clock0: f64,
 }
+
+/// Events a batch holds at most before it is handed in without an attempt's end (a window
+/// left idle steps on without one).
+const HAND_IN: usize = 512;
 
 impl Drop for Capture {
     fn drop(&mut self) {
@@ -65,8 +71,12 @@ impl Drop for Capture {
 }
 
 impl Capture {
-    /// A capture whose first event tells the environment's objects as `settings` has them.
-    fn new(settings: &SimSettings, sink: Arc<dyn WorldBatches>, order: u64, every: u32) -> Self {
+    /// A capture whose first event tells `world`'s objects as they are now.
+    fn new(world: &World, sink: Arc<dyn WorldBatches>, order: u64, every: u32) -> Self {
+        let settings = world.resource::<SimSettings>();
+        let clock0 = world
+            .get_resource::<SimClock>()
+            .map_or(0.0, SimClock::seconds);
         let (lo, _) = crate::sim::geometry::local_aabb(&settings.destination.shape);
         let begin = WorldEvent::Begin {
             destination: Box::new(settings.destination.clone()),
@@ -80,12 +90,13 @@ impl Capture {
             batch: vec![begin],
             seconds: 0.0,
             theme: settings.theme.pred.clone(),
+            clock0,
         }
     }
 
     /// Takes what one physics step published; an attempt's end hands its batch in.
     fn observe(&mut self, seen: &mut Seen) {
-        let t = seen.clock.seconds();
+        let t = seen.clock.seconds() - self.clock0;
         self.seconds = t;
         let mut pose_due = seen.clock.steps.is_multiple_of(self.every);
         for m in seen.started.read() {
@@ -113,6 +124,9 @@ impl Capture {
             self.batch.push(WorldEvent::Pose { t, pose: *pose });
         }
         if ended.is_empty() {
+            if self.batch.len() >= HAND_IN {
+                self.sink.push(self.order, std::mem::take(&mut self.batch));
+            }
             return;
         }
         for result in ended {
@@ -136,7 +150,7 @@ struct Seen<'w, 's> {
 
 /// Adds capturing to an environment's App (after [`crate::sim::StackingPlugin`]).
 pub fn attach(app: &mut App, sink: Arc<dyn WorldBatches>, order: u64, every: u32) {
-    let state = Capture::new(app.world().resource::<SimSettings>(), sink, order, every);
+    let state = Capture::new(app.world(), sink, order, every);
     app.insert_resource(state)
         .add_systems(SimStep, capture.in_set(CycleSet::Observe));
 }
@@ -164,7 +178,7 @@ pub fn allow_live(app: &mut App) {
 
 /// Starts capturing `world` (an App given [`allow_live`]) into `sink`, from its objects now.
 pub fn start_live(world: &mut World, sink: Arc<dyn WorldBatches>, order: u64, every: u32) {
-    let state = Capture::new(world.resource::<SimSettings>(), sink, order, every);
+    let state = Capture::new(world, sink, order, every);
     world.insert_resource(LiveCapture(Some(state)));
 }
 

@@ -106,7 +106,7 @@ pub(super) fn log_world(
 }
 
 /// Replaces the theme's shape from simulated second `sim` and attempt `attempt` on (its
-/// pose comes again with the next step).
+/// pose is logged again in the same step).
 pub(super) fn log_theme(rec: &RecordingStream, theme: &ObjectDef, sim: f64, attempt: i64) {
     rec.reset_time();
     rec.set_duration_secs("sim_time", sim);

@@ -168,6 +168,8 @@ impl Emitter {
             }
             WorldEvent::Released { t, released } => self.released(self.when(offset, t), &released),
             WorldEvent::Finished { t, result } => {
+                // A capture begun mid-episode (a window's) has not seen its start.
+                self.episode = i64::from(result.record.episode);
                 self.attempts += 1;
                 let when = self.when(offset, t);
                 self.finished(when, object, &result);

@@ -111,6 +111,8 @@ struct Running {
     started: Instant,
     control: Control,
     handle: JoinHandle<JobEnd>,
+    /// Whether it records to the session's recording (it was on when the job started).
+    records: bool,
 }
 
 /// Threads a job may use: all cores but one, which stays with the window.
@@ -269,6 +271,7 @@ impl Jobs {
             started: Instant::now(),
             control,
             handle,
+            records: self.recorder.is_some(),
         });
         Ok(())
     }
@@ -324,7 +327,7 @@ impl Jobs {
 
     /// Whether a running job records to the session's recording.
     pub fn job_is_recording(&self) -> bool {
-        self.running.is_some() && self.recorder.is_some()
+        self.running.as_ref().is_some_and(|r| r.records) && self.recorder.is_some()
     }
 
     /// Writes the recording and turns it off (refused while a job still records to it);
@@ -355,9 +358,22 @@ impl Jobs {
 pub const RECORDING_BUSY: &str = "a job is recording: stop it or wait for it first";
 
 /// Takes each job's end as it comes and tells the person.
-pub fn poll_jobs(mut jobs: ResMut<Jobs>, mut session: ResMut<crate::gui::session::Session>) {
-    if let Some(r) = jobs.poll() {
-        session.hint = Some(r.message);
+/// A recorded job's end gives the recording back to the window's world.
+pub fn poll_jobs(
+    mut jobs: ResMut<Jobs>,
+    mut session: ResMut<crate::gui::session::Session>,
+    live: Res<crate::recording::capture::LiveCapture>,
+    mut commands: Commands,
+) {
+    let Some(r) = jobs.poll() else {
+        return;
+    };
+    session.hint = Some(r.message);
+    if let Some((recorder, _)) = &jobs.recorder
+        && !live.is_on()
+    {
+        let recorder = recorder.clone();
+        commands.queue(move |world: &mut World| recorder.record_live(world));
     }
 }
 
