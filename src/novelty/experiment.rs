@@ -463,7 +463,7 @@ struct RepOutcome {
     dev_total: usize,
     confusion: Vec<Vec<usize>>,
     judgements: Vec<(u32, Judgement)>,
-    ood: Vec<(Option<f64>, Option<f64>)>,
+    ood: OodPairs,
     mahalanobis_identity: bool,
     embeddings: Vec<EmbeddingRow>,
 }
@@ -592,6 +592,51 @@ fn rows(x: &[f32], dim: usize, range: std::ops::Range<usize>) -> &[f32] {
     &x[range.start * dim..range.end * dim]
 }
 
+/// The dev-test confusion matrix (rows: truth, columns: prediction).
+fn dev_confusion(truth: &[u32], predicted: &[u32], classes: usize) -> Vec<Vec<usize>> {
+    let mut confusion = vec![vec![0usize; classes]; classes];
+    for (&t, &y) in truth.iter().zip(predicted) {
+        confusion[t as usize][y as usize] += 1;
+    }
+    confusion
+}
+
+/// AUROC and FPR95 of each OOD score, in the order of [`SCORE_NAMES`] (`None` where undefined).
+type OodPairs = Vec<(Option<f64>, Option<f64>)>;
+
+/// Each OOD score's AUROC and FPR95 on standardized inputs: the known classes' dev-test
+/// episodes and the known-kind candidates against the truly novel candidates.
+fn ood_scores(
+    cnn: &Cnn,
+    p: &Prepared,
+    std_out: &[Outputs],
+) -> Result<(OodPairs, OodModel), NoveltyError> {
+    let classes = p.known_idx.len();
+    let train_out = cnn.outputs(&p.train)?;
+    let model = OodModel::fit(&train_out.embeddings, &p.labels, HIDDEN, classes);
+    let dev_out = cnn.outputs(&p.dev)?;
+    let mut neg = model.scores(&dev_out.embeddings, &dev_out.logits, classes);
+    let mut pos: [Vec<f64>; 4] = Default::default();
+    for (o, out) in std_out.iter().enumerate() {
+        if p.known_idx.contains(&o) {
+            continue;
+        }
+        let sc = model.scores(&out.embeddings, &out.logits, classes);
+        let target = if p.truth[o] == Truth::Novel {
+            &mut pos
+        } else {
+            &mut neg
+        };
+        for (t, s) in target.iter_mut().zip(sc) {
+            t.extend(s);
+        }
+    }
+    let ood = (0..SCORE_NAMES.len())
+        .map(|k| (auroc(&pos[k], &neg[k]), fpr_at_95_tpr(&pos[k], &neg[k])))
+        .collect();
+    Ok((ood, model))
+}
+
 fn run_rep(
     ds: &Dataset,
     spec: &ExperimentSpec,
@@ -623,12 +668,8 @@ fn run_rep(
             },
         })
     })?;
-    // dev-test
     let dev_pred = cnn.predict(&p.dev)?;
-    let mut confusion = vec![vec![0usize; classes]; classes];
-    for (&t, &y) in p.dev_labels.iter().zip(&dev_pred) {
-        confusion[t as usize][y as usize] += 1;
-    }
+    let confusion = dev_confusion(&p.dev_labels, &dev_pred, classes);
     let dev_correct = p
         .dev_labels
         .iter()
@@ -666,55 +707,38 @@ fn run_rep(
     };
     let params = spec.protocol.params(spec.threshold);
     let floor = known_spread(p, &test_emb, &batch_range);
-    let mut judgements = Vec::with_capacity(ds.objects.len());
-    for (o, out) in std_out.iter().enumerate() {
-        let r = batch_range(o);
-        let votes = argmax_rows(rows(&out.logits, classes, r.clone()), classes);
-        let s = majority(&votes, classes);
-        let so = p.known_idx[s as usize];
-        let j = judge_with_floor(
-            rows(test_emb(so), HIDDEN, batch_range(so)),
-            rows(test_emb(o), HIDDEN, r),
-            HIDDEN,
-            &params,
-            Some(&floor),
-        );
-        judgements.push((s, j));
-    }
-    // OOD scores on standardized inputs
-    let train_out = cnn.outputs(&p.train)?;
-    let model = OodModel::fit(&train_out.embeddings, &p.labels, HIDDEN, classes);
-    let dev_out = cnn.outputs(&p.dev)?;
-    let mut neg = model.scores(&dev_out.embeddings, &dev_out.logits, classes);
-    let mut pos: [Vec<f64>; 4] = Default::default();
-    for (o, out) in std_out.iter().enumerate() {
-        if p.known_idx.contains(&o) {
-            continue;
-        }
-        let sc = model.scores(&out.embeddings, &out.logits, classes);
-        let target = if p.truth[o] == Truth::Novel {
-            &mut pos
-        } else {
-            &mut neg
-        };
-        for (t, s) in target.iter_mut().zip(sc) {
-            t.extend(s);
-        }
-    }
-    let ood = (0..SCORE_NAMES.len())
-        .map(|k| (auroc(&pos[k], &neg[k]), fpr_at_95_tpr(&pos[k], &neg[k])))
+    let judgements = std_out
+        .iter()
+        .enumerate()
+        .map(|(o, out)| {
+            let r = batch_range(o);
+            let votes = argmax_rows(rows(&out.logits, classes, r.clone()), classes);
+            let s = majority(&votes, classes);
+            let so = p.known_idx[s as usize];
+            let j = judge_with_floor(
+                rows(test_emb(so), HIDDEN, batch_range(so)),
+                rows(test_emb(o), HIDDEN, r),
+                HIDDEN,
+                &params,
+                Some(&floor),
+            );
+            (s, j)
+        })
         .collect();
-    let mut embeddings = Vec::new();
-    for o in 0..ds.objects.len() {
-        for (i, v) in test_emb(o).chunks(HIDDEN).enumerate() {
-            embeddings.push(EmbeddingRow {
-                repetition: rep,
-                object: o,
-                episode: p.encoded[o].episodes[i],
-                values: v.to_vec(),
-            });
-        }
-    }
+    let (ood, model) = ood_scores(&cnn, p, &std_out)?;
+    let embeddings = (0..ds.objects.len())
+        .flat_map(|o| {
+            test_emb(o)
+                .chunks(HIDDEN)
+                .enumerate()
+                .map(move |(i, v)| EmbeddingRow {
+                    repetition: rep,
+                    object: o,
+                    episode: p.encoded[o].episodes[i],
+                    values: v.to_vec(),
+                })
+        })
+        .collect();
     let mut outcome = RepOutcome {
         epochs: trace.len(),
         dev_correct,
@@ -802,28 +826,14 @@ fn mean_some(xs: impl Iterator<Item = Option<f64>>) -> Option<f64> {
     (!v.is_empty()).then(|| mean(&v))
 }
 
-/// Runs one experiment, reporting every CNN epoch and every finished repetition to
-/// `observer` (from the worker threads); a stop request ends it with [`NoveltyError::Stopped`].
-pub fn run_experiment(
+/// Each object's verdicts over the repetitions, with its accuracy against its truth.
+fn candidate_results(
     ds: &Dataset,
-    spec: &ExperimentSpec,
-    observer: &dyn Observer,
-) -> Result<ExperimentResult, NoveltyError> {
-    let p = prepare(ds, spec)?;
-    let outcomes: Vec<RepOutcome> = super::cnn::with_threads(spec.threads, || {
-        (0..spec.reps)
-            .into_par_iter()
-            .map(|rep| run_rep(ds, spec, &p, rep, observer))
-            .collect::<Result<Vec<_>, _>>()
-    })
-    .map_err(|e| NoveltyError::Threads(e.to_string()))??;
-    let classes: Vec<String> = p
-        .known_idx
-        .iter()
-        .map(|&i| ds.objects[i].name.clone())
-        .collect();
-    let candidates: Vec<CandidateResult> = ds
-        .objects
+    p: &Prepared,
+    outcomes: &[RepOutcome],
+    classes: &[String],
+) -> Vec<CandidateResult> {
+    ds.objects
         .iter()
         .enumerate()
         .map(|(o, obj)| {
@@ -849,29 +859,25 @@ pub fn run_experiment(
                     .collect(),
             }
         })
-        .collect();
-    let scored: Vec<String> = spec
-        .scored
-        .clone()
-        .unwrap_or_else(|| ds.objects.iter().map(|o| o.name.clone()).collect());
-    let mean_accuracy = mean(
-        &candidates
-            .iter()
-            .filter(|c| scored.contains(&c.object))
-            .map(|c| c.accuracy)
-            .collect::<Vec<_>>(),
-    );
-    let mut counts = vec![vec![0usize; classes.len()]; classes.len()];
-    for r in &outcomes {
+        .collect()
+}
+
+/// The dev-test confusion matrices of every repetition, summed.
+fn summed_confusion(outcomes: &[RepOutcome], n: usize) -> Vec<Vec<usize>> {
+    let mut counts = vec![vec![0usize; n]; n];
+    for r in outcomes {
         for (row, add) in counts.iter_mut().zip(&r.confusion) {
             for (c, a) in row.iter_mut().zip(add) {
                 *c += a;
             }
         }
     }
-    let dev_correct: usize = outcomes.iter().map(|r| r.dev_correct).sum();
-    let dev_total: usize = outcomes.iter().map(|r| r.dev_total).sum();
-    let ood = SCORE_NAMES
+    counts
+}
+
+/// Each OOD score's AUROC and FPR95, averaged over the repetitions where defined.
+fn ood_results(outcomes: &[RepOutcome]) -> Vec<(String, OodResult)> {
+    SCORE_NAMES
         .iter()
         .enumerate()
         .map(|(k, name)| {
@@ -883,22 +889,22 @@ pub fn run_experiment(
                 },
             )
         })
-        .collect();
-    let known_kind_candidates: Vec<String> = ds
-        .objects
-        .iter()
-        .enumerate()
-        .filter(|(o, _)| !p.known_idx.contains(o) && p.truth[*o] == Truth::Known)
-        .map(|(_, obj)| obj.name.clone())
-        .collect();
-    let novel: Vec<String> = ds
-        .objects
-        .iter()
-        .enumerate()
-        .filter(|(o, _)| p.truth[*o] == Truth::Novel)
-        .map(|(_, obj)| obj.name.clone())
-        .collect();
-    let ood_negatives = if known_kind_candidates.is_empty() {
+        .collect()
+}
+
+/// What the OOD scores count as positives and as negatives, in words.
+fn ood_sets(ds: &Dataset, p: &Prepared, classes: &[String]) -> (String, String) {
+    let names = |keep: &dyn Fn(usize) -> bool| -> Vec<String> {
+        ds.objects
+            .iter()
+            .enumerate()
+            .filter(|(o, _)| keep(*o))
+            .map(|(_, obj)| obj.name.clone())
+            .collect()
+    };
+    let known_kind_candidates = names(&|o| !p.known_idx.contains(&o) && p.truth[o] == Truth::Known);
+    let novel = names(&|o| p.truth[o] == Truth::Novel);
+    let negatives = if known_kind_candidates.is_empty() {
         format!(
             "dev-test episodes of the known classes ({})",
             classes.join(", ")
@@ -910,7 +916,7 @@ pub fn run_experiment(
             known_kind_candidates.join(", ")
         )
     };
-    let ood_positives = if novel.is_empty() {
+    let positives = if novel.is_empty() {
         "none (no candidate is novel)".to_owned()
     } else {
         format!(
@@ -918,6 +924,45 @@ pub fn run_experiment(
             novel.join(", ")
         )
     };
+    (positives, negatives)
+}
+
+/// Runs one experiment, reporting every CNN epoch and every finished repetition to
+/// `observer` (from the worker threads); a stop request ends it with [`NoveltyError::Stopped`].
+pub fn run_experiment(
+    ds: &Dataset,
+    spec: &ExperimentSpec,
+    observer: &dyn Observer,
+) -> Result<ExperimentResult, NoveltyError> {
+    let p = prepare(ds, spec)?;
+    let outcomes: Vec<RepOutcome> = super::cnn::with_threads(spec.threads, || {
+        (0..spec.reps)
+            .into_par_iter()
+            .map(|rep| run_rep(ds, spec, &p, rep, observer))
+            .collect::<Result<Vec<_>, _>>()
+    })
+    .map_err(|e| NoveltyError::Threads(e.to_string()))??;
+    let classes: Vec<String> = p
+        .known_idx
+        .iter()
+        .map(|&i| ds.objects[i].name.clone())
+        .collect();
+    let candidates = candidate_results(ds, &p, &outcomes, &classes);
+    let scored: Vec<String> = spec
+        .scored
+        .clone()
+        .unwrap_or_else(|| ds.objects.iter().map(|o| o.name.clone()).collect());
+    let mean_accuracy = mean(
+        &candidates
+            .iter()
+            .filter(|c| scored.contains(&c.object))
+            .map(|c| c.accuracy)
+            .collect::<Vec<_>>(),
+    );
+    let counts = summed_confusion(&outcomes, classes.len());
+    let dev_correct: usize = outcomes.iter().map(|r| r.dev_correct).sum();
+    let dev_total: usize = outcomes.iter().map(|r| r.dev_total).sum();
+    let (ood_positives, ood_negatives) = ood_sets(ds, &p, &classes);
     Ok(ExperimentResult {
         name: spec.name.clone(),
         known: classes.clone(),
@@ -939,7 +984,7 @@ pub fn run_experiment(
         epochs_per_rep: outcomes.iter().map(|r| r.epochs).collect(),
         degenerate: degenerate_classes(&outcomes, &classes),
         confusion: Confusion { classes, counts },
-        ood,
+        ood: ood_results(&outcomes),
         mahalanobis_identity_reps: outcomes.iter().filter(|r| r.mahalanobis_identity).count(),
         ood_positives,
         ood_negatives,
