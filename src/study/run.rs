@@ -18,6 +18,7 @@ use crate::agents::stacking::{
     train_preset,
 };
 use crate::agents::td3::Algorithm;
+use crate::analysis::fingerprint::Fingerprint;
 use crate::dataset::Dataset;
 use crate::env::{RunSpec, run_episodes};
 use crate::novelty::encode::FeatureSet;
@@ -162,6 +163,120 @@ fn stage(observer: &dyn Observer, name: &str, units: u64) -> Result<(), StudyErr
     Ok(())
 }
 
+/// What the policy stages leave: each policy's summary and training curve, and the
+/// datasets of those evaluated.
+struct Played {
+    policies: BTreeMap<String, PolicySummary>,
+    training: Vec<(String, Vec<f64>)>,
+    datasets: Vec<(String, Dataset)>,
+}
+
+/// Trains every policy of the study and evaluates those marked for it.
+fn play(
+    study: &Study,
+    opts: &StudyOptions,
+    sz: Sizes,
+    dir: &Path,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+) -> Result<Played, StudyError> {
+    let mut played = Played {
+        policies: BTreeMap::new(),
+        training: Vec::new(),
+        datasets: Vec::new(),
+    };
+    for p in &study.file.policies {
+        let scene = Scene::load(&study.resolve(&p.scene))?;
+        let trained = train(study, p, &scene, opts, sz, dir, recorder, observer)?;
+        played.training.push((p.name.clone(), trained.curve));
+        played.policies.insert(p.name.clone(), trained.summary);
+        if p.evaluate {
+            let run = (&trained.policy, opts.seed, sz.timesteps);
+            let ds = evaluate(p, &scene, run, dir, recorder, observer)?;
+            played.datasets.push((p.name.clone(), ds));
+        }
+    }
+    Ok(played)
+}
+
+/// The VoxSim logs imported for a study: their dataset name, the dataset, the folder.
+type Voxsim = (String, Dataset, PathBuf);
+
+/// Per dataset, its summary and the suite's results.
+type Judged = (
+    BTreeMap<String, DatasetSummary>,
+    Vec<(String, Vec<ExperimentResult>)>,
+);
+
+/// Runs the suite on each of our datasets (the study's protocol) and on the VoxSim logs
+/// (their protocol, every epoch, as the notebooks ran them).
+#[allow(clippy::too_many_arguments)]
+fn judge_datasets(
+    study: &Study,
+    opts: &StudyOptions,
+    sz: Sizes,
+    suite: &Suite,
+    datasets: &[(String, Dataset)],
+    voxsim: Option<&Voxsim>,
+    recorder: Option<&Recorder>,
+    observer: &dyn Observer,
+) -> Result<Judged, StudyError> {
+    let template = {
+        let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
+        t.reps = sz.reps;
+        t.epochs = sz.epochs;
+        t.threshold = study.file.threshold;
+        t.seed = opts.seed;
+        t
+    };
+    let mut runs: Vec<(&str, &Dataset, Protocol, Option<f32>, String)> = datasets
+        .iter()
+        .map(|(n, d)| {
+            let source = format!("policy {n}");
+            (n.as_str(), d, study.file.protocol, sz.until_loss, source)
+        })
+        .collect();
+    if let Some((name, ds, dir)) = voxsim {
+        let source = format!("VoxSim logs {}", dir.display());
+        runs.push((name.as_str(), ds, study.file.voxsim_protocol, None, source));
+    }
+    let mut summaries = BTreeMap::new();
+    let mut results = Vec::new();
+    for (name, ds, protocol, until_loss, source) in runs {
+        let spec = ExperimentSpec {
+            protocol,
+            until_loss,
+            ..template.clone()
+        };
+        let (s, r) = novelty(name, ds, suite, &spec, recorder, observer)?;
+        summaries.insert(
+            name.to_owned(),
+            DatasetSummary {
+                source,
+                protocol,
+                ..s
+            },
+        );
+        results.push((name.to_owned(), r));
+    }
+    Ok((summaries, results))
+}
+
+/// Each of our datasets' behavioural fingerprint against the VoxSim logs (none without them).
+fn fingerprints(
+    datasets: &[(String, Dataset)],
+    voxsim: Option<&Voxsim>,
+) -> Result<BTreeMap<String, Fingerprint>, StudyError> {
+    let mut out = BTreeMap::new();
+    if let Some((vname, vds, _)) = voxsim {
+        for (n, ds) in datasets {
+            let fp = crate::analysis::fingerprint::fingerprint((ds, n), &[], Some((vds, vname)))?;
+            out.insert(n.clone(), fp);
+        }
+    }
+    Ok(out)
+}
+
 fn stages(
     study: &Study,
     opts: &StudyOptions,
@@ -173,71 +288,24 @@ fn stages(
     let sz = sizes(study, opts);
     let suite = Suite::load(&study.resolve(&study.file.suite))?;
     let voxsim = opts.voxsim.as_deref().map(import_voxsim_logs).transpose()?;
-    let mut policies = BTreeMap::new();
-    let mut training = Vec::new();
-    let mut datasets = Vec::new();
-    for p in &study.file.policies {
-        let scene = Scene::load(&study.resolve(&p.scene))?;
-        let trained = train(study, p, &scene, opts, sz, dir, recorder, observer)?;
-        training.push((p.name.clone(), trained.curve));
-        policies.insert(p.name.clone(), trained.summary);
-        if p.evaluate {
-            let run = (&trained.policy, opts.seed, sz.timesteps);
-            let ds = evaluate(p, &scene, run, dir, recorder, observer)?;
-            datasets.push((p.name.clone(), ds));
-        }
-    }
-    let template = {
-        let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
-        t.reps = sz.reps;
-        t.epochs = sz.epochs;
-        t.threshold = study.file.threshold;
-        t.seed = opts.seed;
-        t
-    };
-    let mut summaries = BTreeMap::new();
-    let mut results = Vec::new();
-    let mut runs: Vec<(&str, &Dataset, Protocol, Option<f32>, String)> = datasets
-        .iter()
-        .map(|(n, d)| {
-            let source = format!("policy {n}");
-            (n.as_str(), d, study.file.protocol, sz.until_loss, source)
-        })
-        .collect();
-    if let Some((name, ds, dir)) = &voxsim {
-        let source = format!("VoxSim logs {}", dir.display());
-        // run as the notebooks ran them: every epoch
-        runs.push((name.as_str(), ds, study.file.voxsim_protocol, None, source));
-    }
-    for (name, ds, protocol, until_loss, source) in runs {
-        let spec = ExperimentSpec {
-            protocol,
-            until_loss,
-            ..template.clone()
-        };
-        let (s, r) = novelty(name, ds, &suite, &spec, recorder, observer)?;
-        summaries.insert(
-            name.to_owned(),
-            DatasetSummary {
-                source,
-                protocol,
-                ..s
-            },
-        );
-        results.push((name.to_owned(), r));
-    }
+    let played = play(study, opts, sz, dir, recorder, observer)?;
+    let datasets = played.datasets;
+    let (summaries, results) = judge_datasets(
+        study,
+        opts,
+        sz,
+        &suite,
+        &datasets,
+        voxsim.as_ref(),
+        recorder,
+        observer,
+    )?;
     let ours: Vec<&PairTable> = datasets
         .iter()
         .filter_map(|(n, _)| summaries.get(n).map(|s| &s.cca))
         .collect();
     let cca_average = average_tables(&ours);
-    let mut fingerprints = BTreeMap::new();
-    if let Some((vname, vds, _)) = &voxsim {
-        for (n, ds) in &datasets {
-            let fp = crate::analysis::fingerprint::fingerprint((ds, n), &[], Some((vds, vname)))?;
-            fingerprints.insert(n.clone(), fp);
-        }
-    }
+    let fingerprints = fingerprints(&datasets, voxsim.as_ref())?;
     let threshold_sweep = results
         .iter()
         .map(|(n, rs)| {
@@ -258,7 +326,7 @@ fn stages(
         threshold: study.file.threshold,
         epochs: sz.epochs,
         until_loss: sz.until_loss,
-        policies,
+        policies: played.policies,
         datasets: summaries,
         cca_average,
         cca_paper: study.file.paper_cca.clone(),
@@ -270,7 +338,7 @@ fn stages(
     stage(observer, "report", 1)?;
     let mut outputs = Outputs {
         summary,
-        training,
+        training: played.training,
         datasets,
         results,
         suite,
@@ -290,7 +358,7 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
     crate::fsutil::write_file_atomic(path, bytes).map_err(|e| StudyError::io(path, e))
 }
 
-fn import_voxsim_logs(dir: &Path) -> Result<(String, Dataset, PathBuf), StudyError> {
+fn import_voxsim_logs(dir: &Path) -> Result<Voxsim, StudyError> {
     let prefix = dir
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
