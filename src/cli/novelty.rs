@@ -230,6 +230,22 @@ fn fmt_d(v: f64) -> String {
 /// Human-readable report of one experiment.
 pub fn format_experiment(r: &ExperimentResult) -> String {
     let mut s = String::new();
+    write_header(&mut s, r);
+    let w = r
+        .candidates
+        .iter()
+        .map(|c| c.object.len())
+        .max()
+        .unwrap_or(6)
+        .max(6);
+    write_candidates(&mut s, r, w);
+    write_confusion(&mut s, r, w);
+    write_ood(&mut s, r);
+    s
+}
+
+/// What was run, and what the training and the known classes did out of the ordinary.
+fn write_header(s: &mut String, r: &ExperimentResult) {
     let _ = writeln!(
         s,
         "experiment {}: known {} | features {} ({}) | {} reps | T = {} | protocol {:?} | batch {:?} | seed {}",
@@ -262,13 +278,10 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
             r.degenerate.join(", ")
         );
     }
-    let w = r
-        .candidates
-        .iter()
-        .map(|c| c.object.len())
-        .max()
-        .unwrap_or(6)
-        .max(6);
+}
+
+/// One row per candidate (names `w` wide): truth, accuracy, interval, verdicts and D.
+fn write_candidates(s: &mut String, r: &ExperimentResult, w: usize) {
     let _ = writeln!(
         s,
         "  {:w$}  truth  accuracy  95% CI          verdicts    D per repetition",
@@ -302,6 +315,10 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
         r.scored.join(", "),
         r.mean_accuracy
     );
+}
+
+/// The dev-test accuracy and the summed confusion matrix.
+fn write_confusion(s: &mut String, r: &ExperimentResult, w: usize) {
     let _ = writeln!(
         s,
         "  dev-test accuracy {:.3}; confusion summed over reps (rows true, columns predicted: {}):",
@@ -312,6 +329,10 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
         let cells: Vec<String> = row.iter().map(|v| format!("{v:>5}")).collect();
         let _ = writeln!(s, "    {name:w$} {}", cells.join(""));
     }
+}
+
+/// The OOD scores and what they count as positives and negatives.
+fn write_ood(s: &mut String, r: &ExperimentResult) {
     let _ = writeln!(s, "  OOD scores (standardized inputs), mean over reps:");
     if r.mahalanobis_identity_reps > 0 {
         let _ = writeln!(
@@ -330,7 +351,6 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
             fmt_opt(o.fpr95)
         );
     }
-    s
 }
 
 /// The suite's summary table (one row per experiment, one column per scored object).

@@ -45,11 +45,21 @@ fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
 }
 
-/// Draws every figure into `dir` and returns them in report order.
-pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
-    std::fs::create_dir_all(dir).map_err(|e| StudyError::io(dir, e))?;
-    let mut figs = Vec::new();
-    let mut put = |name: &str, caption: String, size: (u32, u32), draw: &dyn Fn(&Area) -> Drawn| {
+/// The figures drawn so far, and the folder they go to.
+struct Sheet<'a> {
+    dir: &'a Path,
+    figs: Vec<Figure>,
+}
+
+impl Sheet<'_> {
+    /// Draws one figure of `size` into `name` (an SVG written whole) and lists it.
+    fn put(
+        &mut self,
+        name: &str,
+        caption: String,
+        size: (u32, u32),
+        draw: &dyn Fn(&Area) -> Drawn,
+    ) -> Result<(), StudyError> {
         let mut svg = String::new();
         {
             let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
@@ -62,16 +72,25 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
                     msg,
                 })?;
         }
-        let path = dir.join(name);
+        let path = self.dir.join(name);
         crate::fsutil::write_file_atomic(&path, svg.as_bytes())
             .map_err(|e| StudyError::io(&path, e))?;
-        figs.push(Figure {
+        self.figs.push(Figure {
             file: format!("figures/{name}"),
             caption,
         });
-        Ok::<(), StudyError>(())
+        Ok(())
+    }
+}
+
+/// Draws every figure into `dir` and returns them in report order.
+pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
+    std::fs::create_dir_all(dir).map_err(|e| StudyError::io(dir, e))?;
+    let mut sheet = Sheet {
+        dir,
+        figs: Vec::new(),
     };
-    put(
+    sheet.put(
         "training.svg",
         "Training: reward of each episode and its running mean, per policy (the paper's Figure 3)"
             .into(),
@@ -79,7 +98,7 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
         &|a| training(a, &o.training),
     )?;
     for (name, ds) in &o.datasets {
-        put(
+        sheet.put(
             &format!("evaluation-{name}.svg"),
             format!(
                 "Evaluation of `{name}`: reward of each episode and its running mean, per object (Figure 4)"
@@ -88,15 +107,24 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
             &|a| evaluation(a, ds),
         )?;
     }
+    cca_figures(&mut sheet, o)?;
+    for (name, rs) in &o.results {
+        novelty_figures(&mut sheet, o, name, rs)?;
+    }
+    Ok(sheet.figs)
+}
+
+/// Each dataset's CCA table, their average, and the paper's Table 1, as heat maps.
+fn cca_figures(sheet: &mut Sheet, o: &Outputs) -> Result<(), StudyError> {
     for (name, s) in &o.summary.datasets {
-        put(
+        sheet.put(
             &format!("cca-{name}.svg"),
             format!("First canonical correlation between objects, `{name}`"),
             (640, 560),
             &|a| heat_map(a, &s.cca, &format!("CCA, {name}"), ("object", "object")),
         )?;
     }
-    put(
+    sheet.put(
         "cca-average.svg",
         "First canonical correlation averaged over our datasets (Table 1)".into(),
         (640, 560),
@@ -109,7 +137,7 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
             )
         },
     )?;
-    put(
+    sheet.put(
         "cca-paper.svg",
         "The paper's Table 1 (average of two VoxSim datasets)".into(),
         (640, 560),
@@ -121,51 +149,57 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
                 ("object", "object"),
             )
         },
+    )
+}
+
+/// One dataset's novelty figures: accuracy bars, confusions, embeddings, threshold sweep.
+fn novelty_figures(
+    sheet: &mut Sheet,
+    o: &Outputs,
+    name: &str,
+    rs: &[ExperimentResult],
+) -> Result<(), StudyError> {
+    sheet.put(
+        &format!("novelty-{name}.svg"),
+        format!(
+            "Novelty accuracy per experiment with 95% intervals, with and without the VoxML features, `{name}` (Figure 6)"
+        ),
+        (900, 500),
+        &|a| accuracy_bars(a, rs, &o.summary.datasets[name].experiments, name),
     )?;
-    for (name, rs) in &o.results {
-        put(
-            &format!("novelty-{name}.svg"),
+    sheet.put(
+        &format!("confusion-{name}.svg"),
+        format!("Dev-test confusion matrices summed over repetitions, `{name}` (Figure 7)"),
+        (1400, 720),
+        &|a| confusions(a, rs),
+    )?;
+    if let Some(first) = rs.first() {
+        sheet.put(
+            &format!("embeddings-{name}.svg"),
             format!(
-                "Novelty accuracy per experiment with 95% intervals, with and without the VoxML features, `{name}` (Figure 6)"
+                "Embeddings of experiment {} (first repetition), first two principal components, `{name}`: known classes filled, candidates hollow",
+                first.name
             ),
-            (900, 500),
-            &|a| accuracy_bars(a, rs, &o.summary.datasets[name].experiments, name),
-        )?;
-        put(
-            &format!("confusion-{name}.svg"),
-            format!("Dev-test confusion matrices summed over repetitions, `{name}` (Figure 7)"),
-            (1400, 720),
-            &|a| confusions(a, rs),
-        )?;
-        if let Some(first) = rs.first() {
-            put(
-                &format!("embeddings-{name}.svg"),
-                format!(
-                    "Embeddings of experiment {} (first repetition), first two principal components, `{name}`: known classes filled, candidates hollow",
-                    first.name
-                ),
-                (800, 600),
-                &|a| embeddings(a, first),
-            )?;
-        }
-        put(
-            &format!("threshold-{name}.svg"),
-            format!(
-                "Mean accuracy against the threshold T per experiment, `{name}` (the paper's T = {} marked)",
-                o.summary.threshold
-            ),
-            (900, 500),
-            &|a| {
-                threshold(
-                    a,
-                    &o.summary.threshold_sweep[name],
-                    o.summary.threshold,
-                    name,
-                )
-            },
+            (800, 600),
+            &|a| embeddings(a, first),
         )?;
     }
-    Ok(figs)
+    sheet.put(
+        &format!("threshold-{name}.svg"),
+        format!(
+            "Mean accuracy against the threshold T per experiment, `{name}` (the paper's T = {} marked)",
+            o.summary.threshold
+        ),
+        (900, 500),
+        &|a| {
+            threshold(
+                a,
+                &o.summary.threshold_sweep[name],
+                o.summary.threshold,
+                name,
+            )
+        },
+    )
 }
 
 fn bounds(series: &[&[f64]]) -> (f64, f64) {
