@@ -338,6 +338,13 @@ impl Scene {
 
 impl SceneFile {
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        self.validate_physics(path)?;
+        self.validate_noise(path)?;
+        self.validate_action(path)?;
+        self.validate_protocol(path)
+    }
+
+    fn validate_physics(&self, path: &Path) -> Result<(), ConfigError> {
         let p = &self.physics;
         if !(p.gravity.is_finite() && p.gravity < 0.0) {
             return Err(ConfigError::invalid(
@@ -348,30 +355,32 @@ impl SceneFile {
         }
         check_positive(path, "physics.dt", p.dt)?;
         check_positive(path, "physics.length_unit", p.length_unit)?;
-        if p.solver_iterations == 0 {
-            return Err(ConfigError::invalid(
-                path,
-                "physics.solver_iterations",
-                "must be at least 1",
-            ));
-        }
+        check_at_least_one(path, "physics.solver_iterations", p.solver_iterations)?;
         for (field, v) in [
             ("physics.ground_friction", p.ground_friction),
             ("physics.angular_damping", p.angular_damping),
             ("physics.linear_damping", p.linear_damping),
             ("place_gap", self.place_gap),
-            ("noise.observation_sd", self.noise.observation_sd),
-            ("noise.placement_sd", self.noise.placement_sd),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::invalid(
-                    path,
-                    field,
-                    format!("must be a finite number >= 0, got {v}"),
-                ));
-            }
+            check_non_negative(path, field, v)?;
         }
+        let s = &self.settle;
+        for (field, v) in [
+            ("settle.limit_s", s.limit_s),
+            ("settle.quiet_s", s.quiet_s),
+            ("settle.linear_threshold", s.linear_threshold),
+            ("settle.angular_threshold", s.angular_threshold),
+            ("settle.ground_s", s.ground_s),
+        ] {
+            check_positive(path, field, v)?;
+        }
+        Ok(())
+    }
+
+    fn validate_noise(&self, path: &Path) -> Result<(), ConfigError> {
         let n = &self.noise;
+        check_non_negative(path, "noise.observation_sd", n.observation_sd)?;
+        check_non_negative(path, "noise.placement_sd", n.placement_sd)?;
         let [lo, hi] = n.voxsim_drag;
         if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
             return Err(ConfigError::invalid(
@@ -387,6 +396,15 @@ impl SceneFile {
                 format!("must be a probability in [0, 1], got {}", n.voxsim_misfire),
             ));
         }
+        check_positive(
+            path,
+            "jitter.reference_footprint",
+            self.jitter.reference_footprint,
+        )?;
+        check_non_negative(path, "jitter.base", self.jitter.base)
+    }
+
+    fn validate_action(&self, path: &Path) -> Result<(), ConfigError> {
         check_positive(path, "action.n", self.action.n)?;
         check_positive(path, "action.width_per_unit", self.action.width_per_unit)?;
         let [mx, mz] = self.action.optimum();
@@ -400,50 +418,14 @@ impl SceneFile {
                 "must lie in [0, n] on both axes",
             ));
         }
-        if self.attempts_per_episode == 0 {
-            return Err(ConfigError::invalid(
-                path,
-                "attempts_per_episode",
-                "must be at least 1",
-            ));
-        }
-        check_positive(
-            path,
-            "jitter.reference_footprint",
-            self.jitter.reference_footprint,
-        )?;
-        if !(self.jitter.base.is_finite() && self.jitter.base >= 0.0) {
-            return Err(ConfigError::invalid(
-                path,
-                "jitter.base",
-                "must be a finite number >= 0",
-            ));
-        }
-        let s = &self.settle;
-        for (field, v) in [
-            ("settle.limit_s", s.limit_s),
-            ("settle.quiet_s", s.quiet_s),
-            ("settle.linear_threshold", s.linear_threshold),
-            ("settle.angular_threshold", s.angular_threshold),
-            ("settle.ground_s", s.ground_s),
-        ] {
-            check_positive(path, field, v)?;
-        }
+        check_at_least_one(path, "attempts_per_episode", self.attempts_per_episode)
+    }
+
+    /// The training presets and the theme list.
+    fn validate_protocol(&self, path: &Path) -> Result<(), ConfigError> {
         for (name, p) in &self.presets {
-            if !(p.tremor.is_finite() && p.tremor >= 0.0) {
-                return Err(ConfigError::invalid(
-                    path,
-                    &format!("presets.{name}.tremor"),
-                    "must be a finite number >= 0",
-                ));
-            }
-            if p.steps == 0 {
-                return Err(ConfigError::invalid(
-                    path,
-                    &format!("presets.{name}.steps"),
-                    "must be at least 1",
-                ));
-            }
+            check_non_negative(path, &format!("presets.{name}.tremor"), p.tremor)?;
+            check_at_least_one(path, &format!("presets.{name}.steps"), p.steps)?;
         }
         if self.themes.is_empty() {
             return Err(ConfigError::invalid(
@@ -452,6 +434,30 @@ impl SceneFile {
                 "name at least one theme object",
             ));
         }
+        Ok(())
+    }
+}
+
+fn check_non_negative(path: &Path, field: &str, v: f32) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            path,
+            field,
+            format!("must be a finite number >= 0, got {v}"),
+        ))
+    }
+}
+
+fn check_at_least_one<N: PartialEq + Default>(
+    path: &Path,
+    field: &str,
+    n: N,
+) -> Result<(), ConfigError> {
+    if n == N::default() {
+        Err(ConfigError::invalid(path, field, "must be at least 1"))
+    } else {
         Ok(())
     }
 }

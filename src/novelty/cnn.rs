@@ -516,9 +516,33 @@ impl Cnn {
         if b == 0 || w.d1.is_empty() {
             return;
         }
+        let o = self.offsets;
+        self.dense_backward_work(w, g, par);
+        let (g1, g2) = g[..o.w3].split_at_mut(o.w2);
+        self.conv2_backward_work(w, g2, par);
+        par_act_grad(&mut w.d1, &w.h1, self.activation, par);
+        // first convolution (no input gradient needed)
         let d = Dims::new(&self.shape);
-        let (o, act, p) = (self.offsets, self.activation, &self.params[..]);
-        let r2 = b * d.len2;
+        let rows = b * d.used;
+        matmul(
+            g1,
+            View::rm(o.w1, d.c1, CONV1_FILTERS),
+            false,
+            &w.x,
+            View::rm(0, rows, d.c1).t(),
+            &w.d1,
+            View::rm(0, rows, CONV1_FILTERS),
+            par,
+        );
+    }
+
+    /// The dense layers' part of [`Self::backward_work`]: their gradients into `g`, and the
+    /// gradient at the second convolution's output (after its activation) into `w.d2`.
+    fn dense_backward_work(&self, w: &mut Work, g: &mut [f32], par: Parallelism) {
+        let b = w.cap;
+        let len2 = Dims::new(&self.shape).len2;
+        let r2 = b * len2;
+        let (o, act) = (self.offsets, self.activation);
         let (l3, l4, l5) = self.dense_layers();
         // output layer
         let (gw, gb) = g.split_at_mut(o.b5);
@@ -532,15 +556,23 @@ impl Cnn {
         let (gw, gb) = g[..o.w4].split_at_mut(o.b3);
         let (flat, d3, dflat) = (&w.flat, &w.d3, &mut w.dflat);
         dense_backward(l3, b, flat, d3, Some((gw, gb)), Some(dflat), par);
-        flatten(&mut w.d2, &mut w.dflat, b, d.len2, true);
+        flatten(&mut w.d2, &mut w.dflat, b, len2, true);
         par_act_grad(
             &mut w.d2[..r2 * CONV2_FILTERS],
             &w.h2[..r2 * CONV2_FILTERS],
             act,
             par,
         );
-        // second convolution: kernel halves and bias | gradient of the pairs
-        let (g1, g2) = g[..o.w3].split_at_mut(o.w2);
+    }
+
+    /// The second convolution's part of [`Self::backward_work`]: its kernel and bias
+    /// gradients into `g2` (the parameters from `w2` to `w3`), and the gradient at its
+    /// input pairs into `w.d1` (before the first convolution's activation).
+    fn conv2_backward_work(&self, w: &mut Work, g2: &mut [f32], par: Parallelism) {
+        let b = w.cap;
+        let r2 = b * Dims::new(&self.shape).len2;
+        let (o, p) = (self.offsets, &self.params[..]);
+        // kernel halves and bias | gradient of the pairs
         let (g2w, g2b) = g2.split_at_mut(o.b2 - o.w2);
         let half = PAIR * CONV2_FILTERS;
         // the two sides are about equal work: one thread each when joined
@@ -600,19 +632,6 @@ impl Cnn {
                     inner,
                 );
             },
-        );
-        par_act_grad(&mut w.d1, &w.h1, act, par);
-        // first convolution (no input gradient needed)
-        let rows = b * d.used;
-        matmul(
-            g1,
-            View::rm(o.w1, d.c1, CONV1_FILTERS),
-            false,
-            &w.x,
-            View::rm(0, rows, d.c1).t(),
-            &w.d1,
-            View::rm(0, rows, CONV1_FILTERS),
-            par,
         );
     }
 

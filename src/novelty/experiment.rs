@@ -253,13 +253,13 @@ pub enum NoveltyError {
     #[error("thread pool: {0}")]
     Threads(String),
     /// Settings that cannot give a result (see [`ExperimentSpec::validate`]).
-    #[error("experiment {name}: {what}")]
+    #[error("experiment {name:?}: {what}")]
     Spec { name: String, what: String },
     /// The observer asked to stop; nothing was written.
     #[error("stopped on request")]
     Stopped,
     /// An experiment of a run of several failed.
-    #[error("experiment {name}: {source}")]
+    #[error("experiment {name:?}: {source}")]
     Experiment {
         name: String,
         #[source]
@@ -484,35 +484,7 @@ struct Prepared {
 
 fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError> {
     spec.validate()?;
-    let available = ds.object_names().join(", ");
-    let mut known_idx = Vec::new();
-    for k in &spec.known {
-        let i = ds
-            .objects
-            .iter()
-            .position(|o| &o.name == k)
-            .ok_or_else(|| NoveltyError::UnknownObject {
-                name: k.clone(),
-                available: available.clone(),
-            })?;
-        if !known_idx.contains(&i) {
-            known_idx.push(i);
-        }
-    }
-    if known_idx.is_empty() {
-        return Err(NoveltyError::NoKnown);
-    }
-    known_idx.sort_unstable();
-    if let Some(scored) = &spec.scored {
-        for s in scored {
-            if ds.object(s).is_none() {
-                return Err(NoveltyError::UnknownObject {
-                    name: s.clone(),
-                    available: available.clone(),
-                });
-            }
-        }
-    }
+    let known_idx = known_indices(ds, spec)?;
     let encoded = ds
         .objects
         .iter()
@@ -523,43 +495,21 @@ fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError
             })
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let min_eps = known_idx
-        .iter()
-        .map(|&i| encoded[i].len())
-        .min()
-        .unwrap_or(0);
-    if min_eps <= DEV_EPISODES {
-        let worst = known_idx
+    let train_eps = training_episodes(ds, &encoded, &known_idx)?;
+    let part = |range: &dyn Fn(usize) -> std::ops::Range<usize>| {
+        let parts: Vec<Encoded> = known_idx
             .iter()
-            .copied()
-            .min_by_key(|&i| encoded[i].len())
-            .unwrap_or(0);
-        return Err(NoveltyError::TooFewEpisodes {
-            object: ds.objects[worst].name.clone(),
-            episodes: min_eps,
-            needed: DEV_EPISODES + 1,
-        });
-    }
-    let train_eps = min_eps - DEV_EPISODES;
-    let train_parts: Vec<Encoded> = known_idx
-        .iter()
-        .map(|&i| encoded[i].slice(0..train_eps))
-        .collect();
-    let dev_parts: Vec<Encoded> = known_idx
-        .iter()
-        .map(|&i| {
-            let n = encoded[i].len();
-            encoded[i].slice(n - DEV_EPISODES..n)
-        })
-        .collect();
-    let train_raw = Encoded::concat(&train_parts.iter().collect::<Vec<_>>());
-    let dev_raw = Encoded::concat(&dev_parts.iter().collect::<Vec<_>>());
-    let labels: Vec<u32> = (0..known_idx.len() as u32)
-        .flat_map(|c| std::iter::repeat_n(c, train_eps))
-        .collect();
-    let dev_labels: Vec<u32> = (0..known_idx.len() as u32)
-        .flat_map(|c| std::iter::repeat_n(c, DEV_EPISODES))
-        .collect();
+            .map(|&i| encoded[i].slice(range(encoded[i].len())))
+            .collect();
+        Encoded::concat(&parts.iter().collect::<Vec<_>>())
+    };
+    let train_raw = part(&|_| 0..train_eps);
+    let dev_raw = part(&|n| n - DEV_EPISODES..n);
+    let class_labels = |per_class: usize| -> Vec<u32> {
+        (0..known_idx.len() as u32)
+            .flat_map(|c| std::iter::repeat_n(c, per_class))
+            .collect()
+    };
     let std = Standardizer::fit(&train_raw);
     let known_kinds: Vec<&str> = known_idx.iter().map(|&i| ds.objects[i].kind()).collect();
     let truth = ds
@@ -578,14 +528,68 @@ fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError
         standardized: encoded.iter().map(|e| std.apply(e)).collect(),
         train: std.apply(&train_raw),
         dev: std.apply(&dev_raw),
+        labels: class_labels(train_eps),
+        dev_labels: class_labels(DEV_EPISODES),
         known_idx,
         encoded,
-        labels,
-        dev_labels,
         train_eps,
         truth,
         shape,
     })
+}
+
+/// The dataset indices of the known classes, sorted and without repeats; every known and
+/// scored name must be one of the dataset's objects.
+fn known_indices(ds: &Dataset, spec: &ExperimentSpec) -> Result<Vec<usize>, NoveltyError> {
+    let unknown = |name: &str| NoveltyError::UnknownObject {
+        name: name.to_owned(),
+        available: ds.object_names().join(", "),
+    };
+    let mut known_idx = Vec::new();
+    for k in &spec.known {
+        let i = ds
+            .objects
+            .iter()
+            .position(|o| &o.name == k)
+            .ok_or_else(|| unknown(k))?;
+        if !known_idx.contains(&i) {
+            known_idx.push(i);
+        }
+    }
+    if known_idx.is_empty() {
+        return Err(NoveltyError::NoKnown);
+    }
+    known_idx.sort_unstable();
+    if let Some(s) = spec
+        .scored
+        .iter()
+        .flatten()
+        .find(|s| ds.object(s).is_none())
+    {
+        return Err(unknown(s));
+    }
+    Ok(known_idx)
+}
+
+/// Training episodes per known class: the smallest known class's episodes less the
+/// [`DEV_EPISODES`] held out for the dev test, of which there must be at least one.
+fn training_episodes(
+    ds: &Dataset,
+    encoded: &[Encoded],
+    known_idx: &[usize],
+) -> Result<usize, NoveltyError> {
+    let Some(&fewest) = known_idx.iter().min_by_key(|&&i| encoded[i].len()) else {
+        return Err(NoveltyError::NoKnown);
+    };
+    let min_eps = encoded[fewest].len();
+    if min_eps <= DEV_EPISODES {
+        return Err(NoveltyError::TooFewEpisodes {
+            object: ds.objects[fewest].name.clone(),
+            episodes: min_eps,
+            needed: DEV_EPISODES + 1,
+        });
+    }
+    Ok(min_eps - DEV_EPISODES)
 }
 
 fn rows(x: &[f32], dim: usize, range: std::ops::Range<usize>) -> &[f32] {
@@ -647,8 +651,42 @@ fn run_rep(
     if observer.should_stop() {
         return Err(NoveltyError::Stopped);
     }
+    let (cnn, epochs) = train_rep(spec, p, rep, observer)?;
+    let dev_pred = cnn.predict(&p.dev)?;
+    let dev_correct = p
+        .dev_labels
+        .iter()
+        .zip(&dev_pred)
+        .filter(|(a, b)| a == b)
+        .count();
+    let out = RepOutputs::of(&cnn, spec, p)?;
+    let (ood, model) = ood_scores(&cnn, p, &out.standardized)?;
+    let mut outcome = RepOutcome {
+        epochs,
+        dev_correct,
+        dev_total: dev_pred.len(),
+        confusion: dev_confusion(&p.dev_labels, &dev_pred, p.known_idx.len()),
+        judgements: out.judgements(spec, p),
+        ood,
+        mahalanobis_identity: model.identity_fallback,
+        embeddings: out.embedding_rows(p, rep),
+    };
+    observer.report(&Report::NoveltyRep(&rep_report(ds, spec, p, rep, &outcome)));
+    if !spec.keep_embeddings {
+        outcome.embeddings.clear();
+    }
+    Ok(outcome)
+}
+
+/// Trains one repetition's classifier (seeded by the experiment's seed and the repetition),
+/// reporting each epoch; the classifier and the epochs it trained.
+fn train_rep(
+    spec: &ExperimentSpec,
+    p: &Prepared,
+    rep: usize,
+    observer: &dyn Observer,
+) -> Result<(Cnn, usize), NoveltyError> {
     let seed = crate::seeds::episode_seed(spec.seed, rep as u64);
-    let classes = p.known_idx.len();
     let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
     let cfg = TrainConfig {
         until_loss: spec.until_loss,
@@ -668,92 +706,93 @@ fn run_rep(
             },
         })
     })?;
-    let dev_pred = cnn.predict(&p.dev)?;
-    let confusion = dev_confusion(&p.dev_labels, &dev_pred, classes);
-    let dev_correct = p
-        .dev_labels
-        .iter()
-        .zip(&dev_pred)
-        .filter(|(a, b)| a == b)
-        .count();
-    // outputs of every object
-    let std_out: Vec<Outputs> = p
-        .standardized
-        .iter()
-        .map(|e| cnn.outputs(e))
-        .collect::<Result<_, _>>()?;
-    let raw_out: Option<Vec<Outputs>> = if spec.protocol.embeddings_from_raw() {
-        Some(
-            p.encoded
+    Ok((cnn, trace.len()))
+}
+
+/// One repetition's classifier outputs on every object: of the standardized inputs (votes,
+/// OOD scores), and of the raw ones where the protocol takes its test embeddings there.
+struct RepOutputs {
+    standardized: Vec<Outputs>,
+    raw: Option<Vec<Outputs>>,
+}
+
+impl RepOutputs {
+    fn of(cnn: &Cnn, spec: &ExperimentSpec, p: &Prepared) -> Result<Self, NoveltyError> {
+        let all = |inputs: &[Encoded]| -> Result<Vec<Outputs>, NoveltyError> {
+            Ok(inputs
                 .iter()
                 .map(|e| cnn.outputs(e))
-                .collect::<Result<_, _>>()?,
-        )
-    } else {
-        None
-    };
-    let test_emb = |o: usize| -> &[f32] {
-        match &raw_out {
-            Some(r) => &r[o].embeddings,
-            None => &std_out[o].embeddings,
-        }
-    };
-    let batch_range = |o: usize| -> std::ops::Range<usize> {
-        let n = p.encoded[o].len();
-        match spec.batch {
-            BatchPolicy::HeldOut if p.known_idx.contains(&o) => p.train_eps..n,
-            _ => 0..n,
-        }
-    };
-    let params = spec.protocol.params(spec.threshold);
-    let floor = known_spread(p, &test_emb, &batch_range);
-    let judgements = std_out
-        .iter()
-        .enumerate()
-        .map(|(o, out)| {
-            let r = batch_range(o);
-            let votes = argmax_rows(rows(&out.logits, classes, r.clone()), classes);
-            let s = majority(&votes, classes);
-            let so = p.known_idx[s as usize];
-            let j = judge_with_floor(
-                rows(test_emb(so), HIDDEN, batch_range(so)),
-                rows(test_emb(o), HIDDEN, r),
-                HIDDEN,
-                &params,
-                Some(&floor),
-            );
-            (s, j)
+                .collect::<Result<_, _>>()?)
+        };
+        Ok(Self {
+            standardized: all(&p.standardized)?,
+            raw: if spec.protocol.embeddings_from_raw() {
+                Some(all(&p.encoded)?)
+            } else {
+                None
+            },
         })
-        .collect();
-    let (ood, model) = ood_scores(&cnn, p, &std_out)?;
-    let embeddings = (0..ds.objects.len())
-        .flat_map(|o| {
-            test_emb(o)
-                .chunks(HIDDEN)
-                .enumerate()
-                .map(move |(i, v)| EmbeddingRow {
-                    repetition: rep,
-                    object: o,
-                    episode: p.encoded[o].episodes[i],
-                    values: v.to_vec(),
-                })
-        })
-        .collect();
-    let mut outcome = RepOutcome {
-        epochs: trace.len(),
-        dev_correct,
-        dev_total: dev_pred.len(),
-        confusion,
-        judgements,
-        ood,
-        mahalanobis_identity: model.identity_fallback,
-        embeddings,
-    };
-    observer.report(&Report::NoveltyRep(&rep_report(ds, spec, p, rep, &outcome)));
-    if !spec.keep_embeddings {
-        outcome.embeddings.clear();
     }
-    Ok(outcome)
+
+    /// The embeddings the novelty test uses for object `o`.
+    fn test_embeddings(&self, o: usize) -> &[f32] {
+        match &self.raw {
+            Some(r) => &r[o].embeddings,
+            None => &self.standardized[o].embeddings,
+        }
+    }
+
+    /// Per object, the known class its batch votes for and the test against that class.
+    fn judgements(&self, spec: &ExperimentSpec, p: &Prepared) -> Vec<(u32, Judgement)> {
+        let classes = p.known_idx.len();
+        let params = spec.protocol.params(spec.threshold);
+        let batch = |o: usize| batch_range(spec, p, o);
+        let floor = known_spread(p, &|o| self.test_embeddings(o), &batch);
+        self.standardized
+            .iter()
+            .enumerate()
+            .map(|(o, out)| {
+                let votes = argmax_rows(rows(&out.logits, classes, batch(o)), classes);
+                let s = majority(&votes, classes);
+                let so = p.known_idx[s as usize];
+                let j = judge_with_floor(
+                    rows(self.test_embeddings(so), HIDDEN, batch(so)),
+                    rows(self.test_embeddings(o), HIDDEN, batch(o)),
+                    HIDDEN,
+                    &params,
+                    Some(&floor),
+                );
+                (s, j)
+            })
+            .collect()
+    }
+
+    /// Every episode's test embedding, for the embeddings file and the panels' scatter.
+    fn embedding_rows(&self, p: &Prepared, rep: usize) -> Vec<EmbeddingRow> {
+        (0..p.encoded.len())
+            .flat_map(|o| {
+                self.test_embeddings(o)
+                    .chunks(HIDDEN)
+                    .enumerate()
+                    .map(move |(i, v)| EmbeddingRow {
+                        repetition: rep,
+                        object: o,
+                        episode: p.encoded[o].episodes[i],
+                        values: v.to_vec(),
+                    })
+            })
+            .collect()
+    }
+}
+
+/// The episodes of object `o` that make its batch: all of them, or with `--batch held-out`
+/// only those a known class did not train on.
+fn batch_range(spec: &ExperimentSpec, p: &Prepared, o: usize) -> std::ops::Range<usize> {
+    let n = p.encoded[o].len();
+    match spec.batch {
+        BatchPolicy::HeldOut if p.known_idx.contains(&o) => p.train_eps..n,
+        _ => 0..n,
+    }
 }
 
 /// The known classes' mean within-class spread of the test embeddings (per dimension).

@@ -150,6 +150,23 @@ struct InFlight {
     misfire: bool,
 }
 
+impl InFlight {
+    /// Counts one physics step of settling; whether the attempt is over: the theme still
+    /// for `settle.quiet_s`, on the ground for `settle.ground_s`, or out of time.
+    fn settles(&mut self, s: &SimSettings, on_dest: bool, on_ground: bool, still: bool) -> bool {
+        let rules = &s.scene.settle;
+        let secs = |n: u32| n as f32 * s.scene.physics.dt;
+        self.steps += 1;
+        self.touched_dest |= on_dest;
+        self.quiet_steps = if still { self.quiet_steps + 1 } else { 0 };
+        // Once on the ground the theme cannot end up stacked (a stack needs it off the ground).
+        self.ground_steps = if on_ground { self.ground_steps + 1 } else { 0 };
+        secs(self.quiet_steps) >= rules.quiet_s
+            || secs(self.ground_steps) >= rules.ground_s
+            || secs(self.steps) >= rules.limit_s
+    }
+}
+
 /// A finished attempt: its record, outcome and the observation after it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttemptResult {
@@ -608,63 +625,16 @@ fn v3(v: Vec3) -> [f64; 3] {
     [f64::from(v.x), f64::from(v.y), f64::from(v.z)]
 }
 
-fn judge_attempt(
-    mut finished: MessageWriter<AttemptFinished>,
-    mut cycle: ResMut<AttemptCycle>,
-    settings: Res<SimSettings>,
-    context: ReadRapierContext,
-    theme: Query<(Entity, &Transform, &Velocity), With<Theme>>,
-    dest: Query<Entity, With<Destination>>,
-    ground: Query<Entity, With<Ground>>,
-) {
-    if cycle.phase != Phase::Settling {
-        return;
-    }
-    let (Ok((theme_e, transform, velocity)), Ok(dest_e), Ok(ground_e), Ok(ctx)) = (
-        theme.single(),
-        dest.single(),
-        ground.single(),
-        context.single(),
-    ) else {
-        return;
-    };
-    let s = &*settings;
-    let rules = &s.scene.settle;
-    let dt = s.scene.physics.dt;
-    let on_dest = in_contact(&ctx, theme_e, dest_e);
-    let on_ground = in_contact(&ctx, theme_e, ground_e);
-    let f = &mut cycle.flight;
-    f.steps += 1;
-    f.touched_dest |= on_dest;
-    let still = velocity.linear.length() < rules.linear_threshold
-        && velocity.angular.length() < rules.angular_threshold;
-    f.quiet_steps = if still { f.quiet_steps + 1 } else { 0 };
-    // Once on the ground the theme cannot end up stacked (a stack needs it off the ground).
-    f.ground_steps = if on_ground { f.ground_steps + 1 } else { 0 };
-    let secs = |n: u32| n as f32 * dt;
-    let lost = transform.translation.y < -1.0;
-    let settled = secs(f.quiet_steps) >= rules.quiet_s
-        || secs(f.ground_steps) >= rules.ground_s
-        || secs(f.steps) >= rules.limit_s
-        || lost;
-    if !settled {
-        return;
-    }
-    let flight = *f;
-    let top = dest_top(s);
-    let stacked = on_dest && !on_ground && !lost && transform.translation.y > top;
-    let outcome = if stacked {
-        Outcome::Stacked
-    } else if flight.touched_dest {
-        Outcome::Fell
-    } else {
-        Outcome::Missed
-    };
-    cycle.attempt += 1;
-    let attempt = cycle.attempt;
-    let max_attempts = s.scene.attempts_per_episode;
-    let r = reward(outcome, attempt, max_attempts);
-    cycle.cum_reward += r;
+/// The record of the attempt just judged (counted in `cycle`, reward `r`), and the
+/// observation it leaves: stacked height and the centre of gravity in destination widths.
+fn attempt_record(
+    s: &SimSettings,
+    cycle: &AttemptCycle,
+    transform: &Transform,
+    stacked: bool,
+    r: f64,
+) -> (EpisodeRecord, [f32; 3]) {
+    let flight = &cycle.flight;
     let cog_pos = match s.scene.cog_at {
         CogAt::Release => flight.release_pos,
         CogAt::Settled => transform.translation,
@@ -689,8 +659,55 @@ fn judge_attempt(
         observation: obs.map(f64::from),
         reward: r,
         cum_reward: cycle.cum_reward,
-        cum_mean_reward: cycle.cum_reward / f64::from(attempt),
+        cum_mean_reward: cycle.cum_reward / f64::from(cycle.attempt),
     };
+    (record, obs)
+}
+
+fn judge_attempt(
+    mut finished: MessageWriter<AttemptFinished>,
+    mut cycle: ResMut<AttemptCycle>,
+    settings: Res<SimSettings>,
+    context: ReadRapierContext,
+    theme: Query<(Entity, &Transform, &Velocity), With<Theme>>,
+    dest: Query<Entity, With<Destination>>,
+    ground: Query<Entity, With<Ground>>,
+) {
+    if cycle.phase != Phase::Settling {
+        return;
+    }
+    let (Ok((theme_e, transform, velocity)), Ok(dest_e), Ok(ground_e), Ok(ctx)) = (
+        theme.single(),
+        dest.single(),
+        ground.single(),
+        context.single(),
+    ) else {
+        return;
+    };
+    let s = &*settings;
+    let lost = transform.translation.y < -1.0;
+    let on_dest = in_contact(&ctx, theme_e, dest_e);
+    let on_ground = in_contact(&ctx, theme_e, ground_e);
+    let still = velocity.linear.length() < s.scene.settle.linear_threshold
+        && velocity.angular.length() < s.scene.settle.angular_threshold;
+    if !cycle.flight.settles(s, on_dest, on_ground, still) && !lost {
+        return;
+    }
+    let flight = cycle.flight;
+    let stacked = on_dest && !on_ground && !lost && transform.translation.y > dest_top(s);
+    let outcome = if stacked {
+        Outcome::Stacked
+    } else if flight.touched_dest {
+        Outcome::Fell
+    } else {
+        Outcome::Missed
+    };
+    cycle.attempt += 1;
+    let attempt = cycle.attempt;
+    let max_attempts = s.scene.attempts_per_episode;
+    let r = reward(outcome, attempt, max_attempts);
+    cycle.cum_reward += r;
+    let (record, obs) = attempt_record(s, &cycle, transform, stacked, r);
     let done = stacked || attempt >= max_attempts;
     cycle.phase = if done {
         Phase::EpisodeOver

@@ -27,7 +27,7 @@ pub enum StudyError {
     Dataset(#[from] crate::dataset::DatasetError),
     #[error(transparent)]
     Novelty(#[from] crate::novelty::experiment::NoveltyError),
-    #[error("dataset {dataset}, experiment {experiment}: {source}")]
+    #[error("dataset {dataset}, experiment {experiment:?}: {source}")]
     Experiment {
         dataset: String,
         experiment: String,
