@@ -773,83 +773,100 @@ impl Trainer {
     /// One environment step and the training it triggers. Pass the same environment every
     /// time; a new episode starts (seeded) whenever the last one ended.
     pub fn step(&mut self, env: &mut impl Environment) -> Result<StepInfo, AgentError> {
-        let (od, ad) = self.agent.dims();
-        if env.obs_dim() != od || env.act_dim() != ad {
-            let (what, policy, e) = if env.obs_dim() != od {
-                ("observation", od, env.obs_dim())
-            } else {
-                ("action", ad, env.act_dim())
-            };
-            return Err(AgentError::DimMismatch {
-                path: "<trainer>".into(),
-                what,
-                policy,
-                env: e,
-            });
-        }
-        let obs = match self.obs.take() {
-            Some(o) => o,
-            None => {
-                let o = env.reset(episode_seed(self.seed, self.episodes_started));
-                self.episodes_started += 1;
-                self.episode_return = 0.0;
-                if o.len() != od {
-                    return Err(AgentError::Size {
-                        what: "observation",
-                        expected: od,
-                        found: o.len(),
-                    });
-                }
-                o
-            }
-        };
-        let c = &self.agent.config;
-        let action: Vec<f32> = if self.steps_done < c.learning_starts {
-            (0..ad)
-                .map(|_| self.explore_rng.random_range(-1.0f32..=1.0))
-                .collect()
-        } else {
-            let sigma = c.exploration_noise as f32;
-            let mut a = self.agent.act(&obs)?;
-            for a in &mut a {
-                let eps: f32 = StandardNormal.sample(&mut self.explore_rng);
-                *a = (*a + sigma * eps).clamp(-1.0, 1.0);
-            }
-            a
-        };
+        self.check_dims(env)?;
+        let obs = self.current_obs(env)?;
+        let action = self.choose_action(&obs)?;
         let tr = env.step(&action)?;
-        if tr.obs.len() != od {
-            return Err(AgentError::Size {
-                what: "observation",
-                expected: od,
-                found: tr.obs.len(),
-            });
-        }
+        check_obs_len(tr.obs.len(), self.agent.dims().0)?;
         self.buffer
             .push(&obs, &action, tr.reward, &tr.obs, tr.terminated)?;
         self.steps_done += 1;
         self.episode_return += tr.reward;
+        let running = self.push_curve(tr.reward);
+        let episode_return = if tr.done() {
+            self.curve.episode_rewards.push(self.episode_return);
+            self.curve.episode_end_steps.push(self.steps_done);
+            Some(self.episode_return)
+        } else {
+            self.obs = Some(tr.obs);
+            None
+        };
+        Ok(StepInfo {
+            step: self.steps_done,
+            action,
+            reward: tr.reward,
+            episode_return,
+            running_mean_reward: running,
+            update: self.train_if_due()?,
+        })
+    }
 
-        // Curve.
-        self.window.push_back(tr.reward);
-        self.window_sum += f64::from(tr.reward);
+    fn check_dims(&self, env: &impl Environment) -> Result<(), AgentError> {
+        let (od, ad) = self.agent.dims();
+        if env.obs_dim() == od && env.act_dim() == ad {
+            return Ok(());
+        }
+        let (what, policy, e) = if env.obs_dim() != od {
+            ("observation", od, env.obs_dim())
+        } else {
+            ("action", ad, env.act_dim())
+        };
+        Err(AgentError::DimMismatch {
+            path: "<trainer>".into(),
+            what,
+            policy,
+            env: e,
+        })
+    }
+
+    /// The observation to act on: the last step's, or a fresh (seeded) episode's.
+    fn current_obs(&mut self, env: &mut impl Environment) -> Result<Vec<f32>, AgentError> {
+        if let Some(o) = self.obs.take() {
+            return Ok(o);
+        }
+        let o = env.reset(episode_seed(self.seed, self.episodes_started));
+        self.episodes_started += 1;
+        self.episode_return = 0.0;
+        check_obs_len(o.len(), self.agent.dims().0)?;
+        Ok(o)
+    }
+
+    /// Uniform random actions until `learning_starts`, then the actor's with Gaussian
+    /// exploration noise, clamped to [-1, 1].
+    fn choose_action(&mut self, obs: &[f32]) -> Result<Vec<f32>, AgentError> {
+        let c = &self.agent.config;
+        if self.steps_done < c.learning_starts {
+            let ad = self.agent.dims().1;
+            return Ok((0..ad)
+                .map(|_| self.explore_rng.random_range(-1.0f32..=1.0))
+                .collect());
+        }
+        let sigma = c.exploration_noise as f32;
+        let mut a = self.agent.act(obs)?;
+        for a in &mut a {
+            let eps: f32 = StandardNormal.sample(&mut self.explore_rng);
+            *a = (*a + sigma * eps).clamp(-1.0, 1.0);
+        }
+        Ok(a)
+    }
+
+    /// Adds a step's reward to the curve; the running mean over the curve's window.
+    fn push_curve(&mut self, reward: f32) -> f32 {
+        self.window.push_back(reward);
+        self.window_sum += f64::from(reward);
         if self.window.len() > self.curve.window {
             self.window_sum -= f64::from(self.window.pop_front().unwrap_or(0.0));
         }
         let running = (self.window_sum / self.window.len() as f64) as f32;
         self.curve.running_mean_reward.push(running);
-        let mut episode_return = None;
-        if tr.done() {
-            self.curve.episode_rewards.push(self.episode_return);
-            self.curve.episode_end_steps.push(self.steps_done);
-            episode_return = Some(self.episode_return);
-        } else {
-            self.obs = Some(tr.obs);
-        }
+        running
+    }
 
-        // Training.
-        let mut update = None;
+    /// The gradient steps due after this timestep (every `train_freq` steps past
+    /// `learning_starts`); the losses of the last one.
+    fn train_if_due(&mut self) -> Result<Option<UpdateStats>, AgentError> {
         let c = &self.agent.config;
+        let mut update = None;
         if self.steps_done > c.learning_starts && self.steps_done.is_multiple_of(c.train_freq) {
             let (n, bs) = (c.gradient_steps, c.batch_size);
             for _ in 0..n {
@@ -858,13 +875,18 @@ impl Trainer {
                 update = Some(self.agent.update(&self.batch, &mut self.smooth_rng)?);
             }
         }
-        Ok(StepInfo {
-            step: self.steps_done,
-            action,
-            reward: tr.reward,
-            episode_return,
-            running_mean_reward: running,
-            update,
+        Ok(update)
+    }
+}
+
+fn check_obs_len(found: usize, expected: usize) -> Result<(), AgentError> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(AgentError::Size {
+            what: "observation",
+            expected,
+            found,
         })
     }
 }
