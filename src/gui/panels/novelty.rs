@@ -439,25 +439,40 @@ fn confusion_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
 }
 
 /// The latest repetition's embeddings on their first two principal components: known
-/// classes filled, candidates hollow; hovering a point names its object and episode.
+/// classes filled, candidates hollow; hovering a point names its object and episode. Each
+/// class is thinned to one point per screen point of the last frame (see
+/// [`plots::thin_indices`]): thousands of episodes often lie on a few spots, and a software
+/// renderer would otherwise draw every marker each frame.
 fn scatter(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
-    let episodes: Vec<(String, Vec<u32>)> = feed
+    let id = format!("pca-{}", x.name);
+    let cell = plots::last_cell(ui, &id);
+    let series: Vec<(String, Vec<[f64; 2]>, Vec<u32>)> = feed
         .objects
         .iter()
         .enumerate()
         .map(|(o, name)| {
-            (
-                name.clone(),
-                x.scatter
-                    .iter()
-                    .filter(|p| p.object == o)
-                    .map(|p| p.episode)
-                    .collect(),
-            )
+            let (pts, eps): (Vec<[f64; 2]>, Vec<u32>) = x
+                .scatter
+                .iter()
+                .filter(|p| p.object == o)
+                .map(|p| (p.xy, p.episode))
+                .unzip();
+            let keep = match cell {
+                Some(c) => plots::thin_indices(&pts, c),
+                None => (0..pts.len()).collect(),
+            };
+            let pick = |k: &[usize]| -> (Vec<[f64; 2]>, Vec<u32>) {
+                k.iter().map(|&i| (pts[i], eps[i])).unzip()
+            };
+            let (pts, eps) = pick(&keep);
+            (name.clone(), pts, eps)
         })
         .collect();
-    let lookup = episodes.clone();
-    Plot::new(format!("pca-{}", x.name))
+    let lookup: Vec<(String, Vec<u32>)> = series
+        .iter()
+        .map(|(n, _, e)| (n.clone(), e.clone()))
+        .collect();
+    let shown = Plot::new(&id)
         .height(260.0)
         .legend(Legend::default())
         .x_axis_label("PC 1")
@@ -475,16 +490,10 @@ fn scatter(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
             egui_plot::HoverPosition::Elsewhere { .. } => None,
         })
         .show(ui, |p| {
-            for (o, (name, _)) in episodes.iter().enumerate() {
-                let pts: Vec<[f64; 2]> = x
-                    .scatter
-                    .iter()
-                    .filter(|s| s.object == o)
-                    .map(|s| s.xy)
-                    .collect();
-                let known = x.known.contains(name);
+            for (o, (name, pts, _)) in series.into_iter().enumerate() {
+                let known = x.known.contains(&name);
                 p.points(
-                    Points::new(name.clone(), PlotPoints::from(pts))
+                    Points::new(name, PlotPoints::from(pts))
                         .color(plots::colour(o))
                         .filled(known)
                         .shape(MarkerShape::Circle)
@@ -492,6 +501,7 @@ fn scatter(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
                 );
             }
         });
+    plots::keep_cell(ui, &id, &shown.transform);
 }
 
 /// Mean accuracy per experiment with its 95% interval, with and without VoxML side by side.

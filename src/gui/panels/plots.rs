@@ -51,9 +51,7 @@ pub fn reward_plot(
         .zip(running_mean(&ys))
         .map(|(p, m)| [p[0], m])
         .collect();
-    let scale_id = egui::Id::new((id, "value per point"));
-    let scale = ui.ctx().data(|d| d.get_temp::<[f64; 2]>(scale_id));
-    let (dots, mean) = match scale {
+    let (dots, mean) = match last_cell(ui, id) {
         Some(cell) => (thin_points(points, cell), thin_line(&mean, cell[0])),
         None => (points.to_vec(), mean),
     };
@@ -77,8 +75,7 @@ pub fn reward_plot(
                 .width(3.0),
             );
         });
-    let cell = shown.transform.dvalue_dpos().map(f64::abs);
-    ui.ctx().data_mut(|d| d.insert_temp(scale_id, cell));
+    keep_cell(ui, id, &shown.transform);
 }
 
 /// The display cell (of `cell` data units a side) a point falls in, if both are finite.
@@ -91,12 +88,31 @@ fn cell_of(p: [f64; 2], cell: [f64; 2]) -> Option<(i64, i64)> {
 /// order: dots less than a point apart draw the same picture. Points whose cell cannot be
 /// told (non-finite) are kept.
 pub fn thin_points(points: &[[f64; 2]], cell: [f64; 2]) -> Vec<[f64; 2]> {
-    let mut seen = std::collections::HashSet::new();
-    points
-        .iter()
-        .filter(|p| cell_of(**p, cell).is_none_or(|c| seen.insert(c)))
-        .copied()
+    thin_indices(points, cell)
+        .into_iter()
+        .map(|i| points[i])
         .collect()
+}
+
+/// The indices of the points [`thin_points`] keeps, for plots that name their points.
+pub fn thin_indices(points: &[[f64; 2]], cell: [f64; 2]) -> Vec<usize> {
+    let mut seen = std::collections::HashSet::new();
+    (0..points.len())
+        .filter(|&i| cell_of(points[i], cell).is_none_or(|c| seen.insert(c)))
+        .collect()
+}
+
+/// The data units per screen point of the plot `id` in its last frame, where it was drawn.
+pub fn last_cell(ui: &egui::Ui, id: &str) -> Option<[f64; 2]> {
+    ui.ctx()
+        .data(|d| d.get_temp::<[f64; 2]>(egui::Id::new((id, "value per point"))))
+}
+
+/// Keeps the data units per screen point of the plot `id` for its next frame.
+pub fn keep_cell(ui: &egui::Ui, id: &str, transform: &egui_plot::PlotTransform) {
+    let cell = transform.dvalue_dpos().map(f64::abs);
+    ui.ctx()
+        .data_mut(|d| d.insert_temp(egui::Id::new((id, "value per point")), cell));
 }
 
 /// A line in x order thinned to `dx` data units per column: per column its first, lowest,
@@ -244,6 +260,18 @@ mod tests {
         let kept = thin_points(&all, [0.5, 0.5]);
         assert_eq!(kept.len(), all.len());
         assert!(kept[3][1].is_nan());
+    }
+
+    #[test]
+    fn thinned_indices_name_the_first_episode_of_each_cell() {
+        // a scatter's class: most episodes on one spot, as a uniform class's embeddings are
+        let mut pts = vec![[2.0, -1.0]; 500];
+        pts[0] = [2.4, -1.2];
+        pts.push([7.0, 3.0]);
+        pts.push([7.1, 3.05]);
+        pts.push([f64::INFINITY, 0.0]);
+        assert_eq!(thin_indices(&pts, [0.5, 0.5]), vec![0, 1, 500, 502]);
+        assert_eq!(thin_indices(&pts, [0.01, 0.01]), vec![0, 1, 500, 501, 502]);
     }
 
     #[test]
