@@ -9,6 +9,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints};
 use super::View;
 use super::plots::{self, TRAIN_LINE};
 use crate::gui::command::{TrainCommand, UiCommand};
+use crate::gui::jobs::train::TrainFeed;
 use crate::gui::jobs::{JobKind, Jobs, read};
 
 /// The training form.
@@ -105,48 +106,72 @@ pub fn ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs, out: &mut Vec<
     ui.heading("Training");
     form_ui(ui, f, v);
     let training = jobs.running() == Some(JobKind::Train);
-    ui.horizontal(|ui| {
-        if ui
-            .add_enabled(!training, egui::Button::new("Start"))
-            .clicked()
-        {
-            out.push(UiCommand::Train(f.command()));
-        }
-        if ui
-            .add_enabled(!training, egui::Button::new("Resume"))
-            .on_hover_text("continue the stopped run in the policy directory")
-            .clicked()
-        {
-            out.push(UiCommand::ResumeTrain(f.command()));
-        }
-        let paused = jobs.paused();
-        if ui
-            .add_enabled(
-                training,
-                egui::Button::new(if paused { "Continue" } else { "Pause" }),
-            )
-            .clicked()
-        {
-            out.push(UiCommand::PauseJob(!paused));
-        }
-        if ui
-            .add_enabled(training, egui::Button::new("Stop"))
-            .on_hover_text("save a checkpoint that Resume continues")
-            .clicked()
-        {
-            out.push(UiCommand::StopJob);
-        }
-        let mut watch = jobs.watch.load(Ordering::Relaxed);
-        if ui.checkbox(&mut watch, "watch (real speed)").changed() {
-            out.push(UiCommand::WatchTraining(watch));
-        }
-    });
+    ui.horizontal(|ui| buttons_ui(ui, f, jobs, training, out));
     let feed = read(&jobs.train);
     if feed.title.is_empty() {
         ui.label("Start trains a policy here as `stackplay train` does; the policy directory is written when it ends.");
         return;
     }
     ui.label(&feed.title);
+    progress_ui(ui, &feed, training);
+    ui.horizontal(|ui| {
+        ui.selectable_value(&mut f.losses, false, "Reward");
+        ui.selectable_value(&mut f.losses, true, "Losses");
+    });
+    if f.losses {
+        losses_plot(ui, &feed);
+    } else {
+        plots::reward_plot(
+            ui,
+            "train-reward",
+            &feed.episodes,
+            TRAIN_LINE,
+            "timestep",
+            300.0,
+        );
+    }
+}
+
+/// Start, Resume, Pause (or Continue), Stop and the watch toggle.
+fn buttons_ui(ui: &mut egui::Ui, f: &Form, jobs: &Jobs, training: bool, out: &mut Vec<UiCommand>) {
+    if ui
+        .add_enabled(!training, egui::Button::new("Start"))
+        .clicked()
+    {
+        out.push(UiCommand::Train(f.command()));
+    }
+    if ui
+        .add_enabled(!training, egui::Button::new("Resume"))
+        .on_hover_text("continue the stopped run in the policy directory")
+        .clicked()
+    {
+        out.push(UiCommand::ResumeTrain(f.command()));
+    }
+    let paused = jobs.paused();
+    if ui
+        .add_enabled(
+            training,
+            egui::Button::new(if paused { "Continue" } else { "Pause" }),
+        )
+        .clicked()
+    {
+        out.push(UiCommand::PauseJob(!paused));
+    }
+    if ui
+        .add_enabled(training, egui::Button::new("Stop"))
+        .on_hover_text("save a checkpoint that Resume continues")
+        .clicked()
+    {
+        out.push(UiCommand::StopJob);
+    }
+    let mut watch = jobs.watch.load(Ordering::Relaxed);
+    if ui.checkbox(&mut watch, "watch (real speed)").changed() {
+        out.push(UiCommand::WatchTraining(watch));
+    }
+}
+
+/// Steps done of the run's total, updates per second and, while it trains, the time left.
+fn progress_ui(ui: &mut egui::Ui, feed: &TrainFeed, training: bool) {
     let frac = if feed.total > 0 {
         feed.steps_done as f32 / feed.total as f32
     } else {
@@ -162,36 +187,33 @@ pub fn ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs, out: &mut Vec<
         feed.total,
         feed.updates_per_second()
     )));
-    ui.horizontal(|ui| {
-        ui.selectable_value(&mut f.losses, false, "Reward");
-        ui.selectable_value(&mut f.losses, true, "Losses");
-    });
-    if f.losses {
-        Plot::new("train-losses")
-            .height(300.0)
-            .legend(Legend::default())
-            .x_axis_label("timestep")
-            .y_axis_label("loss")
-            .show(ui, |p| {
-                p.line(
-                    Line::new("critic", PlotPoints::from(feed.critic_loss.clone()))
-                        .color(TRAIN_LINE)
-                        .width(2.0),
-                );
-                p.line(
-                    Line::new("actor", PlotPoints::from(feed.actor_loss.clone()))
-                        .color(plots::colour(0))
-                        .width(2.0),
-                );
-            });
-    } else {
-        plots::reward_plot(
-            ui,
-            "train-reward",
-            &feed.episodes,
-            TRAIN_LINE,
-            "timestep",
-            300.0,
-        );
-    }
+}
+
+/// The critic's and the actor's loss by timestep, each thinned to what the plot's last
+/// frame could show apart (one loss an update: a long run has tens of thousands).
+fn losses_plot(ui: &mut egui::Ui, feed: &TrainFeed) {
+    let id = "train-losses";
+    let thin = |line: &[[f64; 2]]| match plots::last_cell(ui, id) {
+        Some(cell) => plots::thin_line(line, cell[0]),
+        None => line.to_vec(),
+    };
+    let (critic, actor) = (thin(&feed.critic_loss), thin(&feed.actor_loss));
+    let shown = Plot::new(id)
+        .height(300.0)
+        .legend(Legend::default())
+        .x_axis_label("timestep")
+        .y_axis_label("loss")
+        .show(ui, |p| {
+            p.line(
+                Line::new("critic", PlotPoints::from(critic))
+                    .color(TRAIN_LINE)
+                    .width(2.0),
+            );
+            p.line(
+                Line::new("actor", PlotPoints::from(actor))
+                    .color(plots::colour(0))
+                    .width(2.0),
+            );
+        });
+    plots::keep_cell(ui, id, &shown.transform);
 }
