@@ -461,10 +461,7 @@ fn scatter(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
                 Some(c) => plots::thin_indices(&pts, c),
                 None => (0..pts.len()).collect(),
             };
-            let pick = |k: &[usize]| -> (Vec<[f64; 2]>, Vec<u32>) {
-                k.iter().map(|&i| (pts[i], eps[i])).unzip()
-            };
-            let (pts, eps) = pick(&keep);
+            let (pts, eps) = keep.iter().map(|&i| (pts[i], eps[i])).unzip();
             (name.clone(), pts, eps)
         })
         .collect();

@@ -102,17 +102,20 @@ pub fn thin_indices(points: &[[f64; 2]], cell: [f64; 2]) -> Vec<usize> {
         .collect()
 }
 
+/// Where the data units per screen point of the plot `id` are kept between frames.
+fn cell_key(id: &str) -> egui::Id {
+    egui::Id::new((id, "value per point"))
+}
+
 /// The data units per screen point of the plot `id` in its last frame, where it was drawn.
 pub fn last_cell(ui: &egui::Ui, id: &str) -> Option<[f64; 2]> {
-    ui.ctx()
-        .data(|d| d.get_temp::<[f64; 2]>(egui::Id::new((id, "value per point"))))
+    ui.ctx().data(|d| d.get_temp::<[f64; 2]>(cell_key(id)))
 }
 
 /// Keeps the data units per screen point of the plot `id` for its next frame.
 pub fn keep_cell(ui: &egui::Ui, id: &str, transform: &egui_plot::PlotTransform) {
     let cell = transform.dvalue_dpos().map(f64::abs);
-    ui.ctx()
-        .data_mut(|d| d.insert_temp(egui::Id::new((id, "value per point")), cell));
+    ui.ctx().data_mut(|d| d.insert_temp(cell_key(id), cell));
 }
 
 /// A line in x order thinned to `dx` data units per column: per column its first, lowest,

@@ -193,8 +193,9 @@ fn progress_ui(ui: &mut egui::Ui, feed: &TrainFeed, training: bool) {
 /// frame could show apart (one loss an update: a long run has tens of thousands).
 fn losses_plot(ui: &mut egui::Ui, feed: &TrainFeed) {
     let id = "train-losses";
-    let thin = |line: &[[f64; 2]]| match plots::last_cell(ui, id) {
-        Some(cell) => plots::thin_line(line, cell[0]),
+    let cell = plots::last_cell(ui, id);
+    let thin = |line: &[[f64; 2]]| match cell {
+        Some(c) => plots::thin_line(line, c[0]),
         None => line.to_vec(),
     };
     let (critic, actor) = (thin(&feed.critic_loss), thin(&feed.actor_loss));
