@@ -6,7 +6,7 @@
 
 use bevy::camera::{CameraOutputMode, ImageRenderTarget, RenderTarget, Viewport};
 use bevy::prelude::*;
-use bevy::render::render_resource::{BlendState, TextureFormat};
+use bevy::render::render_resource::TextureFormat;
 use bevy::window::{PrimaryWindow, WindowRef};
 
 use super::view::SceneRect;
@@ -62,19 +62,21 @@ pub struct SceneImage {
     pub texture: Option<bevy_egui::egui::TextureId>,
 }
 
-/// Sets how the panels' camera draws: over the 3D view where that draws into the window
-/// (scale 1), blended onto it from a cleared texture; where the panels cover the whole window
-/// (the scene image under them), neither cleared nor blended, which spares a software
-/// renderer two passes over every pixel.
-pub(super) fn set_panels_over_view(panels: &mut Camera, over_view: bool) {
-    panels.output_mode = CameraOutputMode::Write {
-        blend_state: over_view.then_some(BlendState::ALPHA_BLENDING),
-        clear_color: ClearColorConfig::None,
-    };
-    panels.clear_color = if over_view {
-        ClearColorConfig::Custom(Color::NONE)
+/// Sets how the two cameras reach the window. At scale 1 they share one texture (both HDR,
+/// one target): the 3D camera clears it and draws the free rect, the panels paint over it and
+/// alone copy it onto the window. Below scale 1 the 3D camera writes its own image, which the
+/// panels paint. The panels are never cleared nor blended: each clear or blend is one more
+/// pass over every pixel for a software renderer.
+pub(super) fn set_outputs(view: &mut Camera, panels: &mut Camera, shared: bool) {
+    view.output_mode = if shared {
+        CameraOutputMode::Skip
     } else {
-        ClearColorConfig::None
+        CameraOutputMode::default()
+    };
+    panels.clear_color = ClearColorConfig::None;
+    panels.output_mode = CameraOutputMode::Write {
+        blend_state: None,
+        clear_color: ClearColorConfig::None,
     };
 }
 
@@ -95,7 +97,7 @@ pub(super) fn fit_view(
             textures.remove_image(&old);
             shown.texture = None;
             *target = RenderTarget::Window(WindowRef::Primary);
-            set_panels_over_view(&mut panels, true);
+            set_outputs(&mut cam, &mut panels, true);
         }
         return fit_window_viewport(r, &window, &mut cam);
     }
@@ -121,7 +123,7 @@ pub(super) fn fit_view(
         textures.remove_image(&old);
     }
     shown.texture = Some(textures.add_image(bevy_egui::EguiTextureHandle::Strong(handle.clone())));
-    set_panels_over_view(&mut panels, false);
+    set_outputs(&mut cam, &mut panels, false);
     *target = RenderTarget::Image(ImageRenderTarget {
         handle,
         scale_factor: window.scale_factor() * scale.0,

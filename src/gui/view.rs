@@ -162,13 +162,15 @@ fn setup_view(
     // The panels get a camera of their own over the whole window, so the 3D camera can draw
     // only the part they leave free (bevy_egui's side_panel example).
     egui.auto_create_primary_context = false;
-    // Its texture is HDR (16-bit float): lavapipe blends into it and copies it onto the window
-    // at about two thirds of the cost of an 8-bit sRGB one (no sRGB decoding and encoding).
     let mut panels = Camera {
         order: 1,
         ..default()
     };
-    super::resolution::set_panels_over_view(&mut panels, true);
+    let mut view = Camera::default();
+    super::resolution::set_outputs(&mut view, &mut panels, true);
+    // Both draw into HDR (16-bit float) textures: lavapipe blends and copies those at about
+    // two thirds of the cost of 8-bit sRGB ones (no sRGB decoding and encoding), and with one
+    // format and target the two cameras share one texture.
     commands.spawn((
         bevy_egui::PrimaryEguiContext,
         Camera2d,
@@ -181,6 +183,8 @@ fn setup_view(
     // that covers only the table-top scene.
     commands.spawn((
         Camera3d::default(),
+        view,
+        bevy::camera::Hdr,
         bevy::render::view::Msaa::Off,
         bevy::core_pipeline::tonemapping::Tonemapping::None,
         bevy::light::ShadowFilteringMethod::Hardware2x2,
