@@ -305,21 +305,34 @@ fn candidates_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
     });
 }
 
-/// D of every repetition per candidate, with T marked; where D is infinite or undefined
-/// (the outlier ratio is infinite) a triangle at the top stands for it.
-fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
-    // D spans many orders of magnitude: the axis is log10 D, its labels D itself
-    let log = |d: f64| d.max(1e-3).log10();
-    let names = feed.objects.clone();
-    let finite = x
-        .done
-        .iter()
-        .flat_map(|r| &r.verdicts)
-        .map(|v| v.dissimilarity);
-    let top = log(finite
-        .filter(|d| d.is_finite())
-        .fold(10.0 * x.threshold, f64::max))
-        + 0.5;
+/// One object's D values in the strip plot: the finite ones as dots, the infinite or
+/// undefined ones as triangles at the top; each point's repetition, for hovering.
+struct Strip {
+    name: String,
+    colour: egui::Color32,
+    dots: Vec<[f64; 2]>,
+    dot_reps: RepDs,
+    tops: Vec<[f64; 2]>,
+    top_reps: RepDs,
+}
+
+/// Repetitions and their D, in the order of a strip's points.
+type RepDs = Vec<(usize, f64)>;
+
+/// The strip plot's vertical axis: log10 D (D spans many orders of magnitude).
+fn log_d(d: f64) -> f64 {
+    d.max(1e-3).log10()
+}
+
+/// Each object's points of the strip plot, its repetitions spread across its column.
+fn strips(feed: &NoveltyFeed, x: &ExperimentView) -> Vec<Strip> {
+    let verdicts = x.done.iter().flat_map(|r| &r.verdicts);
+    let top = log_d(
+        verdicts
+            .map(|v| v.dissimilarity)
+            .filter(|d| d.is_finite())
+            .fold(10.0 * x.threshold, f64::max),
+    ) + 0.5;
     let spread = |k: usize| {
         if x.reps > 1 {
             0.3 * (k as f64 / (x.reps - 1) as f64 - 0.5)
@@ -327,45 +340,75 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
             0.0
         }
     };
+    let strip = |(o, name): (usize, &String)| {
+        let (tops, dots): (RepDs, RepDs) = x
+            .done
+            .iter()
+            .filter_map(|r| r.verdicts.get(o).map(|v| (r.rep, v.dissimilarity)))
+            .partition(|(_, d)| !d.is_finite());
+        let at = |&(k, y): &(usize, f64)| [o as f64 + spread(k), y];
+        Strip {
+            name: name.clone(),
+            colour: plots::colour(o),
+            dots: dots.iter().map(|&(k, d)| at(&(k, log_d(d)))).collect(),
+            tops: tops.iter().map(|&(k, _)| at(&(k, top))).collect(),
+            dot_reps: dots,
+            top_reps: tops,
+        }
+    };
+    feed.objects.iter().enumerate().map(strip).collect()
+}
+
+/// D of every repetition per candidate, with T marked; where D is infinite or undefined
+/// (the outlier ratio is infinite) a triangle at the top stands for it. The columns name the
+/// objects, so there is no legend to cover points; hovering a point names its object,
+/// repetition and D.
+fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
+    let strips = strips(feed, x);
+    let infinite = |name: &str| format!("{name} (D infinite)");
+    let mut lookup: Vec<(String, RepDs)> = Vec::new();
+    for s in &strips {
+        lookup.push((s.name.clone(), s.dot_reps.clone()));
+        lookup.push((infinite(&s.name), s.top_reps.clone()));
+    }
     Plot::new(format!("strip-{}", x.name))
         .height(180.0)
-        .legend(Legend::default())
-        .y_axis_label("D (log scale)")
+        .y_axis_label(format!("D (log scale); line: T = {}", x.threshold))
         .y_axis_formatter(|m, _| format!("{:.0e}", 10f64.powf(m.value)))
-        .x_axis_formatter(plots::categories(names))
+        .x_axis_formatter(plots::categories(feed.objects.clone()))
+        .label_formatter(move |pos| match pos {
+            egui_plot::HoverPosition::NearDataPoint {
+                plot_name, index, ..
+            } => {
+                let (rep, d) = lookup
+                    .iter()
+                    .find(|(n, _)| n == plot_name)
+                    .and_then(|(_, r)| r.get(*index))?;
+                Some(if d.is_finite() {
+                    format!("{plot_name}, repetition {rep}: D = {d:.4}")
+                } else {
+                    format!("{plot_name}, repetition {rep}")
+                })
+            }
+            egui_plot::HoverPosition::Elsewhere { .. } => None,
+        })
         .show(ui, |p| {
-            for (o, name) in feed.objects.iter().enumerate() {
-                let ds: Vec<(usize, f64)> = x
-                    .done
-                    .iter()
-                    .filter_map(|r| r.verdicts.get(o).map(|v| (r.rep, v.dissimilarity)))
-                    .collect();
-                let at = |k: usize, y: f64| [o as f64 + spread(k), y];
-                let pts: Vec<[f64; 2]> = ds
-                    .iter()
-                    .filter(|(_, d)| d.is_finite())
-                    .map(|&(k, d)| at(k, log(d)))
-                    .collect();
-                let inf: Vec<[f64; 2]> = ds
-                    .iter()
-                    .filter(|(_, d)| !d.is_finite())
-                    .map(|&(k, _)| at(k, top))
-                    .collect();
-                let c = plots::colour(o);
+            for s in strips {
+                let tops = infinite(&s.name);
                 p.points(
-                    Points::new(name.clone(), PlotPoints::from(pts))
-                        .color(c)
+                    Points::new(s.name, PlotPoints::from(s.dots))
+                        .color(s.colour)
                         .radius(3.5),
                 );
                 p.points(
-                    Points::new(name.clone(), PlotPoints::from(inf))
-                        .color(c)
+                    Points::new(tops, PlotPoints::from(s.tops))
+                        .color(s.colour)
                         .radius(5.0)
                         .shape(MarkerShape::Up),
                 );
             }
             p.hline(
-                HLine::new(format!("T = {}", x.threshold), log(x.threshold))
+                HLine::new(format!("T = {}", x.threshold), log_d(x.threshold))
                     .color(THRESHOLD_LINE)
                     .width(3.0),
             );
