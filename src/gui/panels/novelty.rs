@@ -384,6 +384,8 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
                     .iter()
                     .find(|(n, _)| n == plot_name)
                     .and_then(|(_, r)| r.get(*index))?;
+                // a D that rounds to zero (often -0 or -1e-17 from the cosines) reads 0
+                let d = if d.abs() < 5e-5 { 0.0 } else { *d };
                 Some(if d.is_finite() {
                     format!("{plot_name}, repetition {rep}: D = {d:.4}")
                 } else {
