@@ -62,21 +62,15 @@ pub struct SceneImage {
     pub texture: Option<bevy_egui::egui::TextureId>,
 }
 
-/// Sets how the two cameras reach the window. At scale 1 they share one texture (both HDR,
-/// one target): the 3D camera clears it and draws the free rect, the panels paint over it and
-/// alone copy it onto the window. Below scale 1 the 3D camera writes its own image, which the
-/// panels paint. The panels are never cleared nor blended: each clear or blend is one more
-/// pass over every pixel for a software renderer.
-pub(super) fn set_outputs(view: &mut Camera, panels: &mut Camera, shared: bool) {
+/// Sets where the 3D camera's picture goes. At scale 1 it shares the panels' texture (both
+/// HDR, one target): it clears it and draws the free rect, and the panels, painted over it,
+/// alone copy it onto the window. Below scale 1 it writes its own image, which the panels
+/// paint.
+pub(super) fn set_view_output(view: &mut Camera, shared: bool) {
     view.output_mode = if shared {
         CameraOutputMode::Skip
     } else {
         CameraOutputMode::default()
-    };
-    panels.clear_color = ClearColorConfig::None;
-    panels.output_mode = CameraOutputMode::Write {
-        blend_state: None,
-        clear_color: ClearColorConfig::None,
     };
 }
 
@@ -85,19 +79,17 @@ pub(super) fn fit_view(
     (rect, scale): (Res<SceneRect>, Res<RenderScale>),
     window: Single<&Window, With<PrimaryWindow>>,
     camera: Single<(&mut Camera, &mut RenderTarget), With<Camera3d>>,
-    panels: Single<&mut Camera, (With<bevy_egui::PrimaryEguiContext>, Without<Camera3d>)>,
     (mut shown, mut textures): (ResMut<SceneImage>, ResMut<bevy_egui::EguiUserTextures>),
     mut images: ResMut<Assets<Image>>,
 ) {
     let Some(r) = rect.0 else { return };
     let (mut cam, mut target) = camera.into_inner();
-    let mut panels = panels.into_inner();
     if scale.0 >= 1.0 {
         if let Some(old) = shown.image.take() {
             textures.remove_image(&old);
             shown.texture = None;
             *target = RenderTarget::Window(WindowRef::Primary);
-            set_outputs(&mut cam, &mut panels, true);
+            set_view_output(&mut cam, true);
         }
         return fit_window_viewport(r, &window, &mut cam);
     }
@@ -123,7 +115,7 @@ pub(super) fn fit_view(
         textures.remove_image(&old);
     }
     shown.texture = Some(textures.add_image(bevy_egui::EguiTextureHandle::Strong(handle.clone())));
-    set_outputs(&mut cam, &mut panels, false);
+    set_view_output(&mut cam, false);
     *target = RenderTarget::Image(ImageRenderTarget {
         handle,
         scale_factor: window.scale_factor() * scale.0,

@@ -162,12 +162,20 @@ fn setup_view(
     // The panels get a camera of their own over the whole window, so the 3D camera can draw
     // only the part they leave free (bevy_egui's side_panel example).
     egui.auto_create_primary_context = false;
-    let mut panels = Camera {
+    // The panels' texture is never cleared nor blended onto the window (the 3D view or the
+    // scene image lies under them): each clear or blend is one more pass over every pixel for
+    // a software renderer.
+    let panels = Camera {
         order: 1,
+        clear_color: ClearColorConfig::None,
+        output_mode: bevy::camera::CameraOutputMode::Write {
+            blend_state: None,
+            clear_color: ClearColorConfig::None,
+        },
         ..default()
     };
     let mut view = Camera::default();
-    super::resolution::set_outputs(&mut view, &mut panels, true);
+    super::resolution::set_view_output(&mut view, true);
     // Both draw into HDR (16-bit float) textures: lavapipe blends and copies those at about
     // two thirds of the cost of 8-bit sRGB ones (no sRGB decoding and encoding), and with one
     // format and target the two cameras share one texture.

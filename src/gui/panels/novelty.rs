@@ -346,12 +346,12 @@ fn strips(feed: &NoveltyFeed, x: &ExperimentView) -> Vec<Strip> {
             .iter()
             .filter_map(|r| r.verdicts.get(o).map(|v| (r.rep, v.dissimilarity)))
             .partition(|(_, d)| !d.is_finite());
-        let at = |&(k, y): &(usize, f64)| [o as f64 + spread(k), y];
+        let at = |k: usize, y: f64| [o as f64 + spread(k), y];
         Strip {
             name: name.clone(),
             colour: plots::colour(o),
-            dots: dots.iter().map(|&(k, d)| at(&(k, log_d(d)))).collect(),
-            tops: tops.iter().map(|&(k, _)| at(&(k, top))).collect(),
+            dots: dots.iter().map(|&(k, d)| at(k, log_d(d))).collect(),
+            tops: tops.iter().map(|&(k, _)| at(k, top)).collect(),
             dot_reps: dots,
             top_reps: tops,
         }
