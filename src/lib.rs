@@ -7,8 +7,8 @@
 
 pub mod agents;
 pub mod analysis;
+pub mod bench;
 pub mod dataset;
-pub mod env;
 pub mod error;
 pub mod fsutil;
 #[cfg(feature = "gui")]

@@ -284,6 +284,31 @@ impl Scene {
     /// Reads, parses and validates a scene file and the objects it names.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         let bytes = std::fs::read(path).map_err(|e| ConfigError::io(path, e))?;
+        Self::from_bytes(path, bytes)
+    }
+
+    /// Saves `file` as a scene file at `path` (written whole or not at all) and returns it
+    /// loaded. `objects_dir` is where its objects are now; the saved file names that folder
+    /// absolutely, so it finds the same objects wherever it is written. Nothing is written
+    /// unless the text reads back as a valid scene.
+    pub fn save(file: &SceneFile, objects_dir: &Path, path: &Path) -> Result<Self, ConfigError> {
+        let objects =
+            std::fs::canonicalize(objects_dir).map_err(|e| ConfigError::io(objects_dir, e))?;
+        let file = SceneFile {
+            objects_dir: objects.to_string_lossy().into_owned(),
+            ..file.clone()
+        };
+        let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default())
+            .map_err(|e| ConfigError::invalid(path, "file", e.to_string()))?;
+        let scene = Self::from_bytes(path, text.clone().into_bytes())?;
+        crate::fsutil::write_file_atomic(path, text.as_bytes())
+            .map_err(|e| ConfigError::io(path, e))?;
+        Ok(scene)
+    }
+
+    /// A scene from the bytes of a scene file at `path` (its objects folder is taken
+    /// relative to `path`'s folder).
+    fn from_bytes(path: &Path, bytes: Vec<u8>) -> Result<Self, ConfigError> {
         let text = String::from_utf8(bytes.clone())
             .map_err(|_| ConfigError::invalid(path, "file", "is not UTF-8 text"))?;
         let file: SceneFile = ron::from_str(&text).map_err(|e| ConfigError::parse(path, &e))?;
@@ -470,4 +495,45 @@ pub fn fnv1a_hex(bytes: &[u8]) -> String {
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod save_tests {
+    use super::*;
+
+    #[test]
+    fn a_saved_scene_loads_back_as_the_same_scene_from_another_folder() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let paper = Scene::load(&root.join("scenes/paper.ron")).expect("paper.ron");
+        let mut edited = paper.file.clone();
+        edited.physics.gravity = -7.5;
+        let dir = tempfile::tempdir().expect("dir");
+        let path = dir.path().join("nested-elsewhere.ron");
+        let saved = Scene::save(&edited, &paper.objects.dir, &path).expect("save");
+        let loaded = Scene::load(&path).expect("load the saved file");
+        assert_eq!(loaded.file.physics.gravity, -7.5);
+        assert_eq!(loaded.objects.names(), paper.objects.names());
+        assert_eq!(loaded.hash, saved.hash);
+        let back = SceneFile {
+            objects_dir: paper.file.objects_dir.clone(),
+            ..loaded.file.clone()
+        };
+        assert_eq!(back, edited, "every value round-trips");
+    }
+
+    #[test]
+    fn a_scene_that_would_not_load_is_not_written() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let paper = Scene::load(&root.join("scenes/paper.ron")).expect("paper.ron");
+        let mut bad = paper.file.clone();
+        bad.destination = "no-such-object".into();
+        let dir = tempfile::tempdir().expect("dir");
+        let path = dir.path().join("bad.ron");
+        let e = Scene::save(&bad, &paper.objects.dir, &path).expect_err("unknown destination");
+        assert!(e.to_string().contains("no-such-object"), "{e}");
+        assert!(
+            !path.exists(),
+            "a partial or invalid scene file was written"
+        );
+    }
 }

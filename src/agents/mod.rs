@@ -4,7 +4,6 @@
 //! [`environment::Environment`] contract; adapters map that to a concrete world's actions and
 //! scale its observations to about unit range (the networks see observations as given).
 
-pub mod bench;
 pub mod environment;
 pub mod error;
 pub mod pendulum;

@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
-use crate::env::{EnvError, Policy};
+use crate::sim::episodes::{EnvError, Policy};
 
 /// Which scripted policy to run.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

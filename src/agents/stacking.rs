@@ -8,11 +8,11 @@ use crate::agents::error::AgentError;
 use crate::agents::policy::{PolicyMeta, load_trainer, save_trainer};
 use crate::agents::td3::Trainer;
 use crate::dataset::record::EpisodeRecord;
-use crate::env::{EnvError, EnvHooks, Policy, RunSpec, StackEnv};
 use crate::objects::ObjectDef;
 use crate::observe::{Observer, Report};
 use crate::scene::Scene;
 use crate::sim::Outcome;
+use crate::sim::episodes::{EnvError, EnvHooks, Policy, RunSpec, StackEnv};
 
 /// Rewards reach the networks multiplied by this (1000 for a first-attempt stack becomes 10).
 pub const REWARD_SCALE: f32 = 0.01;
@@ -313,7 +313,7 @@ pub fn check_records(
     object: &str,
     records: &[crate::dataset::record::EpisodeRecord],
 ) -> PolicyCheck {
-    let s = crate::sim::summary::RunSummary::of(object, records);
+    let s = crate::sim::behaviour::RunSummary::of(object, records);
     let m = scene.file.action.optimum();
     let k = records.len().max(1) as f64;
     let err: f64 = records
@@ -357,7 +357,13 @@ pub fn evaluate_objects(
                 seed,
                 hooks,
             };
-            crate::env::run_attempts(run, i as u64, attempts, |s| policy.actor(s), observer)
+            crate::sim::episodes::run_attempts(
+                run,
+                i as u64,
+                attempts,
+                |s| policy.actor(s),
+                observer,
+            )
         })
         .collect();
     Ok(runs?)

@@ -17,8 +17,8 @@
 use nalgebra::DMatrix;
 use serde::Serialize;
 
+use crate::dataset::encode::{EncodeError, FeatureSet, pad_episodes};
 use crate::dataset::{Dataset, EpisodeRecord};
-use crate::novelty::encode::{EncodeError, FeatureSet, pad_episodes};
 
 /// CCA errors.
 #[derive(Debug, thiserror::Error)]

@@ -7,9 +7,9 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
+use crate::dataset::encode::FeatureSet;
 use crate::dataset::record::{COLUMN_NAMES, EpisodeRecord};
 use crate::dataset::{Dataset, DatasetObject};
-use crate::novelty::encode::FeatureSet;
 
 /// Shares of first attempts by outcome.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -9,10 +9,10 @@ use stackplay::agents::stacking::{
     train_preset,
 };
 use stackplay::agents::td3::Algorithm;
-use stackplay::env::{EnvHooks, RunSpec, run_episodes};
 use stackplay::observe::{Observers, Silent, StopSignal};
 use stackplay::recording::Context as RecContext;
 use stackplay::scene::Scene;
+use stackplay::sim::episodes::{EnvHooks, RunSpec, run_episodes};
 
 use super::{Bar, Count, RerunArgs, scene_path};
 
@@ -230,7 +230,7 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     ds.write(&args.out)?;
     super::finish_recording(recorder)?;
     for o in &ds.objects {
-        let s = stackplay::sim::summary::RunSummary::of(&o.name, &o.records);
+        let s = stackplay::sim::behaviour::RunSummary::of(&o.name, &o.records);
         if !args.quiet {
             println!(
                 "{:<12} {} attempts, {} episodes, stacked {:.1}%",

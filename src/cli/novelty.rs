@@ -7,14 +7,14 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use stackplay::analysis::cca::{CcaTable, cca_table};
+use stackplay::bench::classifier::{BenchReport, bench_classifier};
 use stackplay::dataset::Dataset;
+use stackplay::dataset::encode::FeatureSet;
 use stackplay::dataset::voxsim::{export_voxsim, import_voxsim_to};
-use stackplay::novelty::bench::{BenchReport, bench_classifier};
-use stackplay::novelty::encode::FeatureSet;
 use stackplay::novelty::experiment::{
-    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, ExperimentSpec, Protocol, run_experiments,
-    write_all_outputs,
+    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, Protocol, run_experiments, write_all_outputs,
 };
+use stackplay::novelty::request::NoveltyRequest;
 use stackplay::novelty::suite::Suite;
 
 /// `import-voxsim <dir> --prefix P --out <dataset>`: read original VoxSim CSVs into a dataset.
@@ -188,25 +188,25 @@ pub struct NoveltyArgs {
 }
 
 impl NoveltyArgs {
-    /// The experiments these arguments describe, and the suite they come from.
-    pub fn specs(&self) -> Result<(Vec<ExperimentSpec>, Option<Suite>)> {
-        let mut base = ExperimentSpec::new(self.name.clone(), self.known.clone(), self.features);
-        base.reps = self.reps;
-        base.threshold = self.threshold.unwrap_or(DEFAULT_THRESHOLD);
-        base.protocol = self.protocol;
-        base.batch = self.batch;
-        base.seed = self.seed;
-        base.epochs = self.epochs;
-        base.until_loss = self.until_loss;
-        base.threads = self.threads;
-        base.keep_embeddings = self.out.is_some();
-        base.scored = (!self.scored.is_empty()).then(|| self.scored.clone());
-        match &self.suite {
-            Some(name) => {
-                let suite = super::load_suite(name)?;
-                Ok((suite.specs(&base), Some(suite)))
-            }
-            None => Ok((vec![base], None)),
+    /// The request these arguments make (the library builds its experiments).
+    pub fn request(&self) -> NoveltyRequest {
+        NoveltyRequest {
+            dataset: self.dataset.clone(),
+            known: self.known.clone(),
+            suite: self.suite.clone(),
+            name: self.name.clone(),
+            features: self.features,
+            reps: self.reps,
+            threshold: self.threshold.unwrap_or(DEFAULT_THRESHOLD),
+            protocol: self.protocol,
+            batch: self.batch,
+            seed: self.seed,
+            epochs: self.epochs,
+            until_loss: self.until_loss,
+            scored: self.scored.clone(),
+            threads: self.threads,
+            out: self.out.clone(),
+            keep_embeddings: self.out.is_some(),
         }
     }
 }
@@ -396,7 +396,7 @@ pub fn format_suite(results: &[ExperimentResult], suite: &Suite) -> String {
 /// Runs one experiment or a suite and prints the report (table or JSON).
 pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
     let ds = Dataset::load(&args.dataset)?;
-    let (specs, suite) = args.specs()?;
+    let (specs, suite) = args.request().specs()?;
     let recorder = args.rerun.open("stackplay novelty")?;
     if let Some(r) = &recorder {
         r.log_dataset(&ds);
@@ -464,7 +464,7 @@ pub fn run_bench_cnn(args: &BenchCnnArgs) -> Result<()> {
     }
     let ds = args.dataset.as_deref().map(Dataset::load).transpose()?;
     if args.after_td3 {
-        stackplay::agents::bench::train_briefly()?;
+        stackplay::bench::td3::train_briefly()?;
     }
     let suite = super::load_suite("paper")?;
     let spec = suite

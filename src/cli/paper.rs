@@ -24,8 +24,8 @@ pub struct PaperArgs {
     /// The reduced study of the study file's `quick` sizes, for a first look.
     #[arg(long)]
     quick: bool,
-    /// A folder of original VoxSim CSV files, named by their prefix (e.g.
-    /// ../shared/voxsim-reference/122521), imported and compared with.
+    /// A folder of original VoxSim CSV files, named by their prefix (e.g. the
+    /// `trial-data/122521` folder of a BabyVW clone), imported and compared with.
     #[arg(long)]
     voxsim: Option<PathBuf>,
     /// The study file [default: studies/paper.ron].

@@ -6,11 +6,11 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::dataset::io::records_to_csv;
-use stackplay::env::{RunSpec, run_episodes};
 use stackplay::observe::Observers;
 use stackplay::recording::Context as RecContext;
 use stackplay::scene::Scene;
-use stackplay::sim::summary::RunSummary;
+use stackplay::sim::episodes::{RunSpec, run_episodes};
+use stackplay::sim::behaviour::RunSummary;
 
 use super::{Bar, Count, RerunArgs, scene_path};
 
@@ -193,7 +193,7 @@ pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let recorder = args.rerun.open("stackplay bench sim")?;
     let hooks = || stackplay::recording::hooks(recorder.as_ref(), RecContext::Run);
-    let b = stackplay::sim::bench::bench_sim(&scene, args.episodes, &hooks)?;
+    let b = stackplay::bench::sim::bench_sim(&scene, args.episodes, &hooks)?;
     super::finish_recording(recorder)?;
     let (rows, all) = (&b.objects, b.threads_all);
     if args.json {

@@ -13,7 +13,7 @@ pub struct BenchTd3Args {
 
 /// Runs the benchmark and prints its figures.
 pub fn run_bench_td3(args: BenchTd3Args) -> Result<()> {
-    let b = stackplay::agents::bench::bench_td3()?;
+    let b = stackplay::bench::td3::bench_td3()?;
     if args.json {
         println!("{}", serde_json::to_string(&b)?);
     } else {

@@ -3,6 +3,7 @@
 //! The directory is written whole or not at all ([`crate::fsutil::write_dir_atomic`]);
 //! loading validates every row, so a malformed file is one error naming file and line.
 
+pub mod encode;
 pub mod io;
 pub mod record;
 pub mod voxsim;

@@ -1,5 +1,6 @@
 //! Where commands take effect: one exclusive system applies every `UiCommand` of the
-//! frame in order, whoever sent it (a button, a click, a key, a script line).
+//! frame in order, whoever sent it (a button, a click, a key, a script line): the world's,
+//! the window's and the jobs' commands each in a function of their own.
 
 use bevy::ecs::message::{MessageCursor, Messages};
 use bevy::prelude::*;
@@ -7,12 +8,13 @@ use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy::window::PrimaryWindow;
 use bevy_rapier3d::prelude::{QueryFilter, RapierConfiguration, ReadRapierContext};
 
+use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
 use super::Speed;
-use super::command::UiCommand;
+use super::command::{JobCommand, Play, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
 use super::jobs::{Jobs, eval, novelty, train};
-use super::panels::{PanelState, Tab};
+use super::panels::PanelState;
 use super::session::{Actor, Player, Session};
 use super::view::Orbit;
 use crate::agents::scripted::Scripted;
@@ -49,100 +51,104 @@ fn new_episode(world: &mut World) {
 
 fn apply(world: &mut World, command: UiCommand) {
     match command {
-        UiCommand::SelectObject(name) => select_object(world, &name),
-        UiCommand::Seed(seed) => {
-            world.resource_mut::<Session>().seed = seed;
-            new_episode(world);
-        }
-        UiCommand::ClickAction(x, z) => aim(world, [x, z]),
-        UiCommand::ClickScreen(x, y) => click_screen(world, Vec2::new(x, y)),
-        UiCommand::Step => world.resource_mut::<SimRate>().single_step = true,
-        UiCommand::Pause(p) => world.resource_mut::<SimRate>().paused = p,
-        UiCommand::SetSpeed(s) => {
-            let speed = s.clamp(0.1, 1.0);
-            world.resource_mut::<Speed>().0 = speed;
-            world.resource_mut::<SimRate>().mode = SimMode::RealTime { speed };
-        }
-        UiCommand::FastForward(on) => fast_forward(world, on),
-        UiCommand::PlayPolicy(p) => play(world, &p),
-        UiCommand::StopPolicy => world.resource_mut::<Session>().player = Player::Person,
-        UiCommand::ResetEpisode => new_episode(world),
-        UiCommand::ResetCamera => *world.resource_mut::<Orbit>() = Orbit::default(),
-        UiCommand::Shadows(on) => super::view::set_shadows(world, on),
-        UiCommand::RenderScale(s) => match super::resolution::RenderScale::new(s) {
-            Ok(scale) => world.insert_resource(scale),
-            Err(e) => hint(world, e.to_string()),
-        },
-        UiCommand::SaveAttempts(dir) => {
-            let result = world
-                .resource::<Session>()
-                .save_attempts(std::path::Path::new(&dir));
-            match result {
-                Ok(ds) => hint(
-                    world,
-                    format!("saved {} objects to {dir}", ds.objects.len()),
-                ),
-                Err(e) => hint(world, format!("not saved: {e}")),
-            }
-        }
-        UiCommand::SaveScene(path) => save_scene(world, &path),
-        UiCommand::Screenshot(path) => {
-            world
-                .spawn(Screenshot::primary_window())
-                .observe(save_to_disk(path));
-        }
-        UiCommand::EditScene(file) => edit_scene(world, *file),
-        UiCommand::WaitFrames(_) | UiCommand::WaitJob => {}
-        UiCommand::OpenPanel(name) => open_panel(world, &name),
-        c @ (UiCommand::Train(_)
-        | UiCommand::ResumeTrain(_)
-        | UiCommand::Evaluate(_)
-        | UiCommand::Novelty(_)) => start_job(world, &c),
-        UiCommand::StopJob => world.resource::<Jobs>().stop(),
-        UiCommand::PauseJob(on) => world.resource::<Jobs>().pause(on),
-        UiCommand::WatchTraining(on) => world.resource::<Jobs>().watch.store(on, Ordering::Relaxed),
-        UiCommand::Record(path) => record(world, path),
-        UiCommand::ImportVoxsim(dir, prefix, out) => {
-            let result = crate::dataset::voxsim::import_voxsim_to(
-                std::path::Path::new(&dir),
-                &prefix,
-                std::path::Path::new(&out),
-            );
-            match result {
-                Ok(ds) => hint(
-                    world,
-                    format!("imported {} objects into {out}", ds.objects.len()),
-                ),
-                Err(e) => hint(world, format!("not imported: {e}")),
-            }
-        }
+        UiCommand::World(c) => apply_world(world, c),
+        UiCommand::Window(c) => apply_window(world, c),
+        UiCommand::Job(c) => apply_job(world, c),
+        UiCommand::Script(ScriptCommand::WaitFrames(_) | ScriptCommand::WaitJob) => {}
         // The stats file is written once, as the app exits (`finish_on_exit`).
-        UiCommand::Quit => {
+        UiCommand::Script(ScriptCommand::Quit) => {
             world.write_message(AppExit::Success);
         }
     }
 }
 
-fn open_panel(world: &mut World, name: &str) {
-    match Tab::named(name) {
-        Some(t) => world.resource_mut::<PanelState>().tab = t,
-        None => hint(
-            world,
-            format!("no panel {name:?} (scene, training, evaluation, novelty)"),
-        ),
+fn apply_world(world: &mut World, command: WorldCommand) {
+    match command {
+        WorldCommand::SelectObject(name) => select_object(world, &name),
+        WorldCommand::Seed(seed) => {
+            world.resource_mut::<Session>().seed = seed;
+            new_episode(world);
+        }
+        WorldCommand::ClickAction(x, z) => aim(world, [x, z]),
+        WorldCommand::ClickScreen(x, y) => click_screen(world, Vec2::new(x, y)),
+        WorldCommand::Step => world.resource_mut::<SimRate>().single_step = true,
+        WorldCommand::Pause(p) => world.resource_mut::<SimRate>().paused = p,
+        WorldCommand::SetSpeed(s) => {
+            let speed = s.clamp(0.1, 1.0);
+            world.resource_mut::<Speed>().0 = speed;
+            world.resource_mut::<SimRate>().mode = SimMode::RealTime { speed };
+        }
+        WorldCommand::FastForward(on) => fast_forward(world, on),
+        WorldCommand::PlayPolicy(p) => play(world, p),
+        WorldCommand::StopPolicy => world.resource_mut::<Session>().player = Player::Person,
+        WorldCommand::ResetEpisode => new_episode(world),
+        WorldCommand::EditScene(file) => edit_scene(world, *file),
+        WorldCommand::SaveAttempts(dir) => {
+            let result = world.resource::<Session>().save_attempts(&dir);
+            let message = match result {
+                Ok(ds) => format!("saved {} objects to {}", ds.objects.len(), dir.display()),
+                Err(e) => format!("not saved: {e}"),
+            };
+            hint(world, message);
+        }
+        WorldCommand::SaveScene(path) => save_scene(world, &path),
+    }
+}
+
+fn apply_window(world: &mut World, command: WindowCommand) {
+    match command {
+        WindowCommand::OpenPanel(panel) => world.resource_mut::<PanelState>().tab = panel,
+        WindowCommand::ResetCamera => *world.resource_mut::<Orbit>() = Orbit::default(),
+        WindowCommand::Shadows(on) => super::view::set_shadows(world, on),
+        WindowCommand::RenderScale(s) => match super::resolution::RenderScale::new(s) {
+            Ok(scale) => world.insert_resource(scale),
+            Err(e) => hint(world, e.to_string()),
+        },
+        WindowCommand::Screenshot(path) => {
+            world
+                .spawn(Screenshot::primary_window())
+                .observe(save_to_disk(path));
+        }
+    }
+}
+
+fn apply_job(world: &mut World, command: JobCommand) {
+    match command {
+        JobCommand::Stop => world.resource::<Jobs>().stop(),
+        JobCommand::Pause(on) => world.resource::<Jobs>().pause(on),
+        JobCommand::WatchTraining(on) => {
+            world.resource::<Jobs>().watch.store(on, Ordering::Relaxed)
+        }
+        JobCommand::Record(path) => record(world, path),
+        JobCommand::ImportVoxsim(i) => {
+            let result = crate::dataset::voxsim::import_voxsim_to(&i.dir, &i.prefix, &i.out);
+            let message = match result {
+                Ok(ds) => format!(
+                    "imported {} objects into {}",
+                    ds.objects.len(),
+                    i.out.display()
+                ),
+                Err(e) => format!("not imported: {e}"),
+            };
+            hint(world, message);
+        }
+        c @ (JobCommand::Train(_)
+        | JobCommand::ResumeTrain(_)
+        | JobCommand::Evaluate(_)
+        | JobCommand::Novelty(_)) => start_job(world, &c),
     }
 }
 
 /// Starts a job as its panel's button does, and shows its panel with the command in its
 /// form; says why it did not start.
-fn start_job(world: &mut World, c: &UiCommand) {
+fn start_job(world: &mut World, c: &JobCommand) {
     let scene = world.resource::<Session>().scene.clone();
     let mut jobs = world.resource_mut::<Jobs>();
     let started = match c {
-        UiCommand::Train(t) => train::start(&mut jobs, &scene, t, false),
-        UiCommand::ResumeTrain(t) => train::start(&mut jobs, &scene, t, true),
-        UiCommand::Evaluate(e) => eval::start(&mut jobs, &scene, e),
-        UiCommand::Novelty(n) => novelty::start(&mut jobs, n),
+        JobCommand::Train(t) => train::start(&mut jobs, &scene, t, false),
+        JobCommand::ResumeTrain(t) => train::start(&mut jobs, &scene, t, true),
+        JobCommand::Evaluate(e) => eval::start(&mut jobs, &scene, e),
+        JobCommand::Novelty(n) => novelty::start(&mut jobs, n),
         _ => Ok(()),
     };
     match started {
@@ -161,7 +167,7 @@ fn start_job(world: &mut World, c: &UiCommand) {
 
 /// Turns the recording of the session on (to `path`: the window's world from now on and
 /// every job started while it is on) or off (writing the file).
-fn record(world: &mut World, path: Option<String>) {
+fn record(world: &mut World, path: Option<PathBuf>) {
     let message = match path {
         Some(p) => start_recording(world, p),
         None => stop_recording(world),
@@ -169,12 +175,12 @@ fn record(world: &mut World, path: Option<String>) {
     hint(world, message);
 }
 
-fn start_recording(world: &mut World, path: String) -> String {
+fn start_recording(world: &mut World, path: PathBuf) -> String {
     if world.resource::<Jobs>().recorder.is_some() {
         return "already recording".to_owned();
     }
     let options = crate::recording::RecorderOptions {
-        file: Some(std::path::PathBuf::from(&path)),
+        file: Some(path.clone()),
         every: 1,
         application: "stackplay gui",
         ..Default::default()
@@ -183,10 +189,15 @@ fn start_recording(world: &mut World, path: String) -> String {
         Ok(opened) => match opened.recorder {
             Some(r) => {
                 r.record_live(world);
-                world.resource_mut::<Jobs>().recorder = Some((r, path.clone()));
-                format!("recording the session to {path}")
+                let shown = path.display().to_string();
+                world.resource_mut::<Jobs>().recorder = Some((r, shown.clone()));
+                format!("recording the session to {shown}")
             }
-            None => format!("cannot record to {path}: {}", opened.warnings.join("; ")),
+            None => format!(
+                "cannot record to {}: {}",
+                path.display(),
+                opened.warnings.join("; ")
+            ),
         },
         Err(e) => format!("cannot record: {e}"),
     }
@@ -245,7 +256,7 @@ type ClickParams = (
 /// destination or the ground becomes the action (the theme itself is looked through).
 fn click_screen(world: &mut World, at: Vec2) {
     let scale = *world.resource::<super::resolution::RenderScale>();
-    let rect = world.resource::<super::view::SceneRect>().0;
+    let rect = world.resource::<super::resolution::SceneRect>().0;
     let mut state: bevy::ecs::system::SystemState<ClickParams> =
         bevy::ecs::system::SystemState::new(world);
     let Ok((cameras, rapier, theme, windows)) = state.get(world) else {
@@ -278,20 +289,17 @@ fn click_screen(world: &mut World, at: Vec2) {
     }
 }
 
-fn play(world: &mut World, what: &str) {
+fn play(world: &mut World, what: Play) {
     let player = match what {
-        "centred" => Ok(Player::Scripted(Scripted::Centred { sigma: 5.0 })),
-        "random" => Ok(Player::Scripted(Scripted::Random)),
-        dir => {
-            let path = std::path::PathBuf::from(dir);
-            ScenePolicy::load(&path, &world.resource::<Session>().scene)
-                .map(|p| Player::Trained(Box::new(p), path))
-                .map_err(|e| e.to_string())
-        }
+        Play::Centred => Ok(Player::Scripted(Scripted::Centred { sigma: 5.0 })),
+        Play::Random => Ok(Player::Scripted(Scripted::Random)),
+        Play::Trained(path) => ScenePolicy::load(&path, &world.resource::<Session>().scene)
+            .map(|p| Player::Trained(Box::new(p), path.clone()))
+            .map_err(|e| format!("cannot play {}: {e}", path.display())),
     };
     match player {
         Ok(p) => world.resource_mut::<Session>().player = p,
-        Err(e) => hint(world, format!("cannot play {what}: {e}")),
+        Err(e) => hint(world, e),
     }
 }
 
@@ -307,26 +315,14 @@ fn edit_scene(world: &mut World, file: SceneFile) {
     new_episode(world);
 }
 
-fn save_scene(world: &mut World, path: &str) {
-    let mut file = world.resource::<SimSettings>().scene.clone();
+/// Saves the session's scene values (`Scene::save`: the saved scene finds the same
+/// objects wherever it is written, and is read back before it counts as saved).
+fn save_scene(world: &mut World, path: &Path) {
+    let file = world.resource::<SimSettings>().scene.clone();
     let objects = world.resource::<Session>().scene.objects.dir.clone();
-    // The saved scene finds the same objects wherever it is written.
-    file.objects_dir = std::fs::canonicalize(&objects)
-        .unwrap_or(objects)
-        .to_string_lossy()
-        .into_owned();
-    let text = ron::ser::to_string_pretty(&file, ron::ser::PrettyConfig::default());
-    let result = text
-        .map_err(|e| e.to_string())
-        .and_then(|t| {
-            crate::fsutil::write_file_atomic(std::path::Path::new(path), t.as_bytes())
-                .map_err(|e| e.to_string())
-        })
-        .and_then(|()| {
-            crate::scene::Scene::load(std::path::Path::new(path)).map_err(|e| e.to_string())
-        });
-    match result {
-        Ok(_) => hint(world, format!("scene saved to {path}")),
-        Err(e) => hint(world, format!("scene not saved: {e}")),
-    }
+    let message = match crate::scene::Scene::save(&file, &objects, path) {
+        Ok(_) => format!("scene saved to {}", path.display()),
+        Err(e) => format!("scene not saved: {e}"),
+    };
+    hint(world, message);
 }

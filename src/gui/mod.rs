@@ -25,7 +25,7 @@ use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
 use crate::scene::Scene;
 use crate::sim::drive::{DriveSet, SimDriverPlugin, SimMode, SimRate};
 use crate::sim::{AttemptCycle, AttemptFinished, Released, SimClock, SimSettings, StackingPlugin};
-use command::UiCommand;
+use command::{JobCommand, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
 use session::Session;
 
 /// How the workbench starts.
@@ -44,7 +44,7 @@ pub struct GuiOptions {
     /// The 3D view's resolution as a fraction of the window's (`--render-scale`).
     pub render_scale: resolution::RenderScale,
     /// Hooks that join the window's world (a rerun recorder).
-    pub hooks: crate::env::EnvHooks,
+    pub hooks: crate::sim::episodes::EnvHooks,
 }
 
 /// Errors of opening the workbench.
@@ -246,7 +246,10 @@ fn run_script(
         }
         script.wait = None;
     }
-    let shot_next = matches!(script.queue.front(), Some(UiCommand::Screenshot(_)));
+    let shot_next = matches!(
+        script.queue.front(),
+        Some(UiCommand::Window(WindowCommand::Screenshot(_)))
+    );
     if shot_next && script.ready_frames < READY_FRAMES && script.held < MAX_PIPELINE_WAIT {
         script.held += 1;
         return;
@@ -256,13 +259,15 @@ fn run_script(
         return;
     };
     script.wait = Some(match &next {
-        UiCommand::ClickAction(..) | UiCommand::ClickScreen(..) => Wait::Judged {
-            before: session.attempts.len(),
-            frames: 0,
-        },
-        UiCommand::Screenshot(p) => Wait::File(PathBuf::from(p), modified(Path::new(p))),
-        UiCommand::WaitFrames(n) => Wait::Frames((*n).max(1)),
-        UiCommand::WaitJob | UiCommand::StopJob => Wait::Job,
+        UiCommand::World(WorldCommand::ClickAction(..) | WorldCommand::ClickScreen(..)) => {
+            Wait::Judged {
+                before: session.attempts.len(),
+                frames: 0,
+            }
+        }
+        UiCommand::Window(WindowCommand::Screenshot(p)) => Wait::File(p.clone(), modified(p)),
+        UiCommand::Script(ScriptCommand::WaitFrames(n)) => Wait::Frames((*n).max(1)),
+        UiCommand::Script(ScriptCommand::WaitJob) | UiCommand::Job(JobCommand::Stop) => Wait::Job,
         _ => Wait::Frames(1),
     });
     out.write(next);
@@ -399,7 +404,7 @@ pub fn run(options: GuiOptions) -> Result<(), GuiError> {
     }));
     let hooks = options.hooks.clone();
     app.add_plugins(WorkbenchPlugin { options, settings });
-    let key = crate::env::EnvKey {
+    let key = crate::sim::episodes::EnvKey {
         object: theme_name,
         order: 0,
     };

@@ -10,7 +10,7 @@ mod training;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 
-use super::command::UiCommand;
+use super::command::{JobCommand, Panel, Play, UiCommand, WindowCommand, WorldCommand};
 use super::jobs::Jobs;
 use super::resolution::{RenderScale, SceneImage};
 use super::session::{Player, Session};
@@ -19,39 +19,10 @@ use crate::scene::SceneFile;
 use crate::sim::drive::{SimLoad, SimMode, SimRate};
 use crate::sim::{AttemptCycle, Outcome, SimClock, SimSettings};
 
-/// The panels of the left side.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Tab {
-    #[default]
-    Scene,
-    Training,
-    Evaluation,
-    Novelty,
-}
-
-impl Tab {
-    const ALL: [Tab; 4] = [Tab::Scene, Tab::Training, Tab::Evaluation, Tab::Novelty];
-
-    /// The panel called `name` (`scene`, `training`, `evaluation`, `novelty`).
-    pub fn named(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|t| t.name() == name)
-    }
-
-    /// Its name in scripts.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Scene => "scene",
-            Self::Training => "training",
-            Self::Evaluation => "evaluation",
-            Self::Novelty => "novelty",
-        }
-    }
-}
-
 /// What the panels keep between frames (the open tab, text fields, the forms).
 #[derive(Resource, Default)]
 pub struct PanelState {
-    pub tab: Tab,
+    pub tab: Panel,
     policy_dir: String,
     save_dir: String,
     scene_path: String,
@@ -64,19 +35,19 @@ pub struct PanelState {
 
 impl PanelState {
     /// Opens the panel of a job command that started, its form showing the command.
-    pub fn show_job(&mut self, c: &UiCommand, themes: &[String]) {
+    pub fn show_job(&mut self, c: &JobCommand, themes: &[String]) {
         match c {
-            UiCommand::Train(t) | UiCommand::ResumeTrain(t) => {
+            JobCommand::Train(t) | JobCommand::ResumeTrain(t) => {
                 self.training.set(t);
-                self.tab = Tab::Training;
+                self.tab = Panel::Training;
             }
-            UiCommand::Evaluate(e) => {
+            JobCommand::Evaluate(e) => {
                 self.evaluation.set(e, themes);
-                self.tab = Tab::Evaluation;
+                self.tab = Panel::Evaluation;
             }
-            UiCommand::Novelty(n) => {
+            JobCommand::Novelty(n) => {
                 self.novelty.set(n);
-                self.tab = Tab::Novelty;
+                self.tab = Panel::Novelty;
             }
             _ => {}
         }
@@ -105,7 +76,7 @@ pub fn panels(
     cycle: Res<AttemptCycle>,
     (rate, clock, load): (Res<SimRate>, Res<SimClock>, Res<SimLoad>),
     (speed, scale, image): (Res<Speed>, Res<RenderScale>, Res<SceneImage>),
-    (stats, jobs, mut scene_rect): (Res<Stats>, Res<Jobs>, ResMut<super::view::SceneRect>),
+    (stats, jobs, mut scene_rect): (Res<Stats>, Res<Jobs>, ResMut<super::resolution::SceneRect>),
     mut out: MessageWriter<UiCommand>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
@@ -133,23 +104,23 @@ pub fn panels(
     // each tab its own panel, so each keeps its own width
     egui::Panel::left(format!("panel-{}", tab.name()))
         .resizable(true)
-        .default_size(if tab == Tab::Scene { 300.0 } else { 560.0 })
+        .default_size(if tab == Panel::Scene { 300.0 } else { 560.0 })
         .show(&mut root, |ui| {
             tabs_ui(ui, &mut state, &mut asked);
             ui.separator();
             egui::ScrollArea::vertical().show(ui, |ui| match tab {
-                Tab::Scene => {
+                Panel::Scene => {
                     controls_ui(ui, &mut state, &view, &mut asked);
                     ui.separator();
                     scene_ui(ui, &mut state, &view, &mut asked);
                     ui.separator();
                     attempts_ui(ui, &mut state, &view, &mut asked);
                 }
-                Tab::Training => training::ui(ui, &mut state.training, &view, &jobs, &mut asked),
-                Tab::Evaluation => {
+                Panel::Training => training::ui(ui, &mut state.training, &view, &jobs, &mut asked),
+                Panel::Evaluation => {
                     evaluation::ui(ui, &mut state.evaluation, &view, &jobs, &mut asked);
                 }
-                Tab::Novelty => novelty::ui(ui, &mut state.novelty, &jobs, &mut asked),
+                Panel::Novelty => novelty::ui(ui, &mut state.novelty, &jobs, &mut asked),
             });
         });
     hud_ui(ctx, &view);
@@ -168,15 +139,15 @@ pub fn panels(
 
 fn tabs_ui(ui: &mut egui::Ui, state: &mut PanelState, out: &mut Vec<UiCommand>) {
     ui.horizontal(|ui| {
-        for t in Tab::ALL {
+        for t in Panel::ALL {
             let label = match t {
-                Tab::Scene => "Scene",
-                Tab::Training => "Training",
-                Tab::Evaluation => "Evaluation",
-                Tab::Novelty => "Novelty",
+                Panel::Scene => "Scene",
+                Panel::Training => "Training",
+                Panel::Evaluation => "Evaluation",
+                Panel::Novelty => "Novelty",
             };
             if ui.selectable_label(state.tab == t, label).clicked() {
-                out.push(UiCommand::OpenPanel(t.name().to_owned()));
+                out.push(UiCommand::Window(WindowCommand::OpenPanel(t)));
             }
         }
     });
@@ -212,10 +183,10 @@ fn job_bar_ui(root: &mut egui::Ui, jobs: &Jobs, hint: Option<&str>, out: &mut Ve
                         .button(if paused { "Continue" } else { "Pause" })
                         .clicked()
                     {
-                        out.push(UiCommand::PauseJob(!paused));
+                        out.push(UiCommand::Job(JobCommand::Pause(!paused)));
                     }
                     if ui.button("Stop").clicked() {
-                        out.push(UiCommand::StopJob);
+                        out.push(UiCommand::Job(JobCommand::Stop));
                     }
                 }
                 None => {
@@ -268,7 +239,7 @@ fn recording_ui(ui: &mut egui::Ui, jobs: &Jobs, out: &mut Vec<UiCommand>) {
         Some((_, at)) => {
             ui.label(format!("recording to {at}"));
             if ui.button("Stop recording").clicked() {
-                out.push(UiCommand::Record(None));
+                out.push(UiCommand::Job(JobCommand::Record(None)));
             }
         }
         None => {
@@ -278,7 +249,9 @@ fn recording_ui(ui: &mut egui::Ui, jobs: &Jobs, out: &mut Vec<UiCommand>) {
                 .on_hover_text("the scene from now on, and every job started while recording")
                 .clicked()
             {
-                out.push(UiCommand::Record(Some(path.clone())));
+                out.push(UiCommand::Job(JobCommand::Record(Some(
+                    path.clone().into(),
+                ))));
             }
         }
     }
@@ -293,13 +266,13 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
             .button(if paused { "▶ Resume" } else { "⏸ Pause" })
             .clicked()
         {
-            out.push(UiCommand::Pause(!paused));
+            out.push(UiCommand::World(WorldCommand::Pause(!paused)));
         }
         if ui.button("Step").clicked() {
-            out.push(UiCommand::Step);
+            out.push(UiCommand::World(WorldCommand::Step));
         }
         if ui.button("Reset episode").clicked() {
-            out.push(UiCommand::ResetEpisode);
+            out.push(UiCommand::World(WorldCommand::ResetEpisode));
         }
     });
     let ff = matches!(v.rate.mode, SimMode::FastForward { .. });
@@ -310,19 +283,19 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
             egui::Slider::new(&mut speed, 0.1..=1.0).text("× real time"),
         );
         if slider.changed() {
-            out.push(UiCommand::SetSpeed(speed));
+            out.push(UiCommand::World(WorldCommand::SetSpeed(speed)));
         }
     });
     let mut fast = ff;
     if ui.checkbox(&mut fast, "Fast-forward").changed() {
-        out.push(UiCommand::FastForward(fast));
+        out.push(UiCommand::World(WorldCommand::FastForward(fast)));
     }
     let mut scale = v.render_scale;
     let slider = egui::Slider::new(&mut scale, RenderScale::MIN..=1.0)
         .text("3D resolution")
         .custom_formatter(|s, _| format!("{:.0}%", s * 100.0));
     if ui.add(slider).changed() {
-        out.push(UiCommand::RenderScale(scale));
+        out.push(UiCommand::Window(WindowCommand::RenderScale(scale)));
     }
     egui::ComboBox::from_label("theme")
         .selected_text(&v.settings.theme.pred)
@@ -332,7 +305,7 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
                     .selectable_label(*t == v.settings.theme.pred, t)
                     .clicked()
                 {
-                    out.push(UiCommand::SelectObject(t.clone()));
+                    out.push(UiCommand::World(WorldCommand::SelectObject(t.clone())));
                 }
             }
         });
@@ -342,26 +315,26 @@ fn controls_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
         if ui.button("Set").clicked()
             && let Ok(s) = state.seed_text.trim().parse()
         {
-            out.push(UiCommand::Seed(s));
+            out.push(UiCommand::World(WorldCommand::Seed(s)));
         }
     });
     ui.label(format!("playing: {}", v.session.player.label()));
     ui.horizontal(|ui| {
         if ui.button("Centred").clicked() {
-            out.push(UiCommand::PlayPolicy("centred".into()));
+            out.push(UiCommand::World(WorldCommand::PlayPolicy(Play::Centred)));
         }
         if ui.button("Random").clicked() {
-            out.push(UiCommand::PlayPolicy("random".into()));
+            out.push(UiCommand::World(WorldCommand::PlayPolicy(Play::Random)));
         }
         if !matches!(v.session.player, Player::Person) && ui.button("Stop").clicked() {
-            out.push(UiCommand::StopPolicy);
+            out.push(UiCommand::World(WorldCommand::StopPolicy));
         }
     });
     if let Some(p) = path_field_ui(ui, &mut state.policy_dir, "policy directory", "Play") {
-        out.push(UiCommand::PlayPolicy(p));
+        out.push(UiCommand::World(WorldCommand::PlayPolicy(Play::from(p))));
     }
     if ui.button("Reset camera (R)").clicked() {
-        out.push(UiCommand::ResetCamera);
+        out.push(UiCommand::Window(WindowCommand::ResetCamera));
     }
 }
 
@@ -422,7 +395,9 @@ fn scene_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Vec<U
         });
         ui.horizontal(|ui| {
             if ui.button("Apply").clicked() {
-                out.push(UiCommand::EditScene(Box::new(form.clone())));
+                out.push(UiCommand::World(WorldCommand::EditScene(Box::new(
+                    form.clone(),
+                ))));
             }
             if ui.button("Undo edits").clicked() {
                 *form = v.settings.scene.clone();
@@ -434,7 +409,7 @@ fn scene_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Vec<U
             "scenes/mine.ron",
             "Save as scene",
         ) {
-            out.push(UiCommand::SaveScene(p));
+            out.push(UiCommand::World(WorldCommand::SaveScene(p.into())));
         }
     });
 }
@@ -458,7 +433,7 @@ fn attempts_ui(ui: &mut egui::Ui, state: &mut PanelState, v: &View, out: &mut Ve
         "recordings/my-play",
         "Save as dataset",
     ) {
-        out.push(UiCommand::SaveAttempts(p));
+        out.push(UiCommand::World(WorldCommand::SaveAttempts(p.into())));
     }
     egui::Grid::new("attempts").striped(true).show(ui, |ui| {
         for h in ["who", "object", "ep", "action", "outcome", "reward"] {

@@ -9,7 +9,9 @@ use bevy::prelude::*;
 use bevy::render::render_resource::TextureFormat;
 use bevy::window::{PrimaryWindow, WindowRef};
 
-use super::view::SceneRect;
+/// Where on the window the 3D view is drawn (logical pixels): what the panels leave free.
+#[derive(Resource, Default)]
+pub struct SceneRect(pub Option<Rect>);
 
 /// A render scale outside [`RenderScale::MIN`, 1].
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]

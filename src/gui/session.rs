@@ -10,9 +10,9 @@ use crate::agents::scripted::{Scripted, ScriptedPolicy};
 use crate::agents::stacking::ScenePolicy;
 use crate::dataset::record::EpisodeRecord;
 use crate::dataset::{Dataset, DatasetObject, Provenance};
-use crate::env::{INITIAL_OBS, Policy};
 use crate::scene::Scene;
 use crate::seeds::episode_seed;
+use crate::sim::episodes::{INITIAL_OBS, Policy};
 use crate::sim::{AttemptCycle, AttemptFinished, Outcome, Phase, Released, SimSettings};
 
 /// Who made an attempt.

@@ -7,7 +7,7 @@ use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
 
-use super::command::UiCommand;
+use super::command::{self, UiCommand};
 use super::session::Session;
 use crate::objects::{ObjectDef, Shape};
 use crate::sim::{Destination, Ground, SimSettings, Theme};
@@ -261,7 +261,9 @@ fn orbit_camera(
         && let (Some(start), Some(end)) = (press.0.take(), cursor)
         && start.distance(end) < 4.0
     {
-        commands.write(UiCommand::ClickScreen(end.x, end.y));
+        commands.write(UiCommand::World(command::WorldCommand::ClickScreen(
+            end.x, end.y,
+        )));
     }
 }
 
@@ -309,10 +311,6 @@ pub fn set_shadows(world: &mut World, on: bool) {
 
 /// The 3D scene of the workbench.
 pub struct ViewPlugin;
-
-/// Where on the window the 3D view is drawn (logical pixels): what the panels leave free.
-#[derive(Resource, Default)]
-pub struct SceneRect(pub Option<Rect>);
 
 /// The training world's theme, shown in place of the window's own while training runs.
 #[derive(Component)]
@@ -362,7 +360,7 @@ impl Plugin for ViewPlugin {
         app.add_plugins(MaterialPlugin::<GroundMaterial>::default())
             .add_plugins(MaterialPlugin::<ObjectMaterial>::default())
             .init_resource::<Orbit>()
-            .init_resource::<SceneRect>()
+            .init_resource::<super::resolution::SceneRect>()
             .init_resource::<Press>()
             .init_resource::<super::resolution::RenderScale>()
             .init_resource::<super::resolution::SceneImage>()

@@ -1,10 +1,9 @@
-//! Novel class detection: episode encoding, the 1D-CNN classifier, the embedding-based
-//! novelty test, standard OOD scores and the experiment runner.
+//! Novel class detection: the 1D-CNN classifier, the embedding-based novelty test,
+//! standard OOD scores, the experiment runner and the requests that drive it.
 
-pub mod bench;
 pub mod cnn;
 pub mod detect;
-pub mod encode;
 pub mod experiment;
 pub mod ood;
+pub mod request;
 pub mod suite;

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::encode::FeatureSet;
 use super::experiment::ExperimentSpec;
+use crate::dataset::encode::FeatureSet;
 use crate::error::ConfigError;
 
 /// Where `novelty --suite NAME` and `paper` look for suites, relative to the project root.

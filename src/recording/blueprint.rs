@@ -1,6 +1,7 @@
 //! The layout a recording opens with: the world in 3D, the attempt log, reward and loss
 //! curves, and the embeddings.
 
+use super::rerun;
 use rerun::blueprint::{
     Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimeSeriesView, Vertical,
 };

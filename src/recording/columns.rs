@@ -2,6 +2,8 @@
 //! hundred rows instead of one log call per row, which keeps recording cheap next to a
 //! physics step of about 10 µs.
 
+use super::rerun;
+use super::warn::logged;
 use std::collections::BTreeMap;
 
 use bevy::prelude::Transform;
@@ -154,7 +156,7 @@ impl ColumnBuffer {
             None => return,
         };
         if let Ok(columns) = columns {
-            let _ = rec.send_columns(path, indexes, columns);
+            logged(rec.send_columns(path, indexes, columns));
         }
     }
 }

@@ -7,20 +7,23 @@
 pub mod blueprint;
 pub mod capture;
 mod columns;
+mod rerun;
 pub mod sequencer;
 mod shapes;
+mod warn;
 mod world;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use rerun::RecordingStream;
+use warn::logged;
 
 use crate::analysis::pca;
 use crate::dataset::Dataset;
-use crate::env::{EnvHook, EnvHooks, EnvKey};
 use crate::novelty::experiment::{ExperimentResult, RepReport};
 use crate::observe::{Observer, Report};
+use crate::sim::episodes::{EnvHook, EnvHooks, EnvKey};
 
 /// Where the environments of a run came from, which decides where their figures go.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -346,7 +349,7 @@ impl Recorder {
     pub fn log_dataset(&self, ds: &Dataset) {
         let rec = &self.inner.rec;
         let names: Vec<String> = ds.objects.iter().map(|o| o.name.clone()).collect();
-        let _ = rec.log_static("novelty", &shapes::annotations(&names));
+        logged(rec.log_static("novelty", &shapes::annotations(&names)));
         let rows = ds
             .objects
             .iter()
@@ -356,10 +359,10 @@ impl Recorder {
         if let Ok(t) = crate::analysis::cca::cca_table(ds, rows, 1) {
             let n = t.objects.len();
             let values: Vec<f32> = t.first.iter().flatten().map(|v| *v as f32).collect();
-            let _ = rec.log_static(
+            logged(rec.log_static(
                 "novelty/cca",
                 &shapes::tensor(vec![n as u64, n as u64], values, ["object", "object"]),
-            );
+            ));
         }
     }
 
@@ -373,10 +376,10 @@ impl Recorder {
             .flatten()
             .map(|&c| c as f32)
             .collect();
-        let _ = self.inner.rec.log_static(
+        logged(self.inner.rec.log_static(
             format!("novelty/{}/confusion", r.name),
             &shapes::tensor(vec![n as u64, n as u64], values, ["true", "predicted"]),
-        );
+        ));
     }
 
     /// Flushes the recording and puts a file in place; returns warnings (a viewer that
@@ -414,21 +417,21 @@ impl Recorder {
             .collect();
         let xyz = pca::project(&flat, dim, 3);
         let points = shapes::embedding_points(r, &xyz);
-        let _ = rec.log_static(format!("{base}/embeddings"), &points);
-        let _ = rec.log_static(
+        logged(rec.log_static(format!("{base}/embeddings"), &points));
+        logged(rec.log_static(
             format!("{base}/embeddings_raw"),
             &shapes::tensor(
                 vec![r.embeddings.len() as u64, dim as u64],
                 flat,
                 ["episode", "feature"],
             ),
-        );
+        ));
         let n = r.classes.len();
         let confusion: Vec<f32> = r.confusion.iter().flatten().map(|&c| c as f32).collect();
-        let _ = rec.log_static(
+        logged(rec.log_static(
             format!("{base}/confusion"),
             &shapes::tensor(vec![n as u64, n as u64], confusion, ["true", "predicted"]),
-        );
+        ));
         for v in &r.verdicts {
             let text = format!(
                 "rep {}: {} judged {} (most like {}, D {:.3}); dev-test accuracy {:.3}",
@@ -446,10 +449,10 @@ impl Recorder {
             };
             rec.reset_time();
             rec.set_time_sequence("repetition", r.rep as i64);
-            let _ = rec.log(
+            logged(rec.log(
                 format!("novelty/{}/verdicts", r.experiment),
                 &rerun::TextLog::new(text).with_level(level),
-            );
+            ));
         }
     }
 }
@@ -468,10 +471,10 @@ impl Observer for Recorder {
                 let rec = &self.inner.rec;
                 rec.reset_time();
                 rec.set_time_sequence("epoch", *epoch as i64);
-                let _ = rec.log(
+                logged(rec.log(
                     format!("novelty/{experiment}/rep{rep}/loss"),
                     &rerun::Scalars::single(f64::from(*loss)),
-                );
+                ));
             }
             _ => {}
         }
@@ -495,7 +498,7 @@ impl Observer for TrainingRecorder {
         rec.reset_time();
         rec.set_time_sequence("train_step", info.step as i64);
         let scalar = |path: &str, v: f64| {
-            let _ = rec.log(path, &rerun::Scalars::single(v));
+            logged(rec.log(path, &rerun::Scalars::single(v)));
         };
         scalar("training/reward", f64::from(info.reward) / scale);
         scalar(

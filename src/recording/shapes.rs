@@ -1,5 +1,7 @@
 //! Objects, poses, tensors and embeddings as rerun archetypes.
 
+use super::rerun;
+use super::warn::logged;
 use bevy::prelude::{Quat, Transform, Vec3};
 use rerun::RecordingStream;
 
@@ -38,7 +40,7 @@ pub(super) fn pose_columns<'a>(
 /// capsules as rerun's primitives, everything else as a triangle mesh of its collider.
 fn log_shape(rec: &RecordingStream, path: &str, def: &ObjectDef) {
     let colour = rgba(def.colour);
-    let _ = match &def.shape {
+    logged(match &def.shape {
         Shape::Cuboid { size } => rec.log(
             path,
             &rerun::Boxes3D::from_half_sizes([[size[0] / 2.0, size[1] / 2.0, size[2] / 2.0]])
@@ -73,7 +75,7 @@ fn log_shape(rec: &RecordingStream, path: &str, def: &ObjectDef) {
                     .with_albedo_factor(colour),
             )
         }
-    };
+    });
 }
 
 /// Logs the ground, the destination (with its pose) and the theme's shape.
@@ -83,26 +85,33 @@ pub(super) fn log_world(
     theme: &ObjectDef,
     destination_pose: &Transform,
 ) {
-    let _ = rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP());
-    let _ = rec.log(
-        "world/ground",
-        &rerun::Boxes3D::from_centers_and_half_sizes([[0.0, -0.005, 0.0]], [[0.45, 0.005, 0.3]])
+    logged(rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Y_UP()));
+    logged(
+        rec.log(
+            "world/ground",
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [[0.0, -0.005, 0.0]],
+                [[0.45, 0.005, 0.3]],
+            )
             .with_colors([rerun::Rgba32::from_rgb(150, 150, 140)])
             .with_fill_mode(rerun::FillMode::Solid),
+        ),
     );
-    let _ = rec.log("world/destination", &transform(destination_pose));
+    logged(rec.log("world/destination", &transform(destination_pose)));
     log_shape(rec, "world/destination", destination);
     log_shape(rec, "world/theme", theme);
-    let _ = rec.log_static(
-        "world/target",
-        &rerun::Points3D::update_fields()
-            .with_radii([0.006])
-            .with_colors([rerun::Rgba32::from_rgb(255, 220, 0)]),
+    logged(
+        rec.log_static(
+            "world/target",
+            &rerun::Points3D::update_fields()
+                .with_radii([0.006])
+                .with_colors([rerun::Rgba32::from_rgb(255, 220, 0)]),
+        ),
     );
-    let _ = rec.log_static(
+    logged(rec.log_static(
         "world/jitter",
         &rerun::Arrows3D::update_fields().with_colors([rerun::Rgba32::from_rgb(255, 60, 200)]),
-    );
+    ));
 }
 
 /// Replaces the theme's shape from simulated second `sim` and attempt `attempt` on (its
@@ -111,7 +120,7 @@ pub(super) fn log_theme(rec: &RecordingStream, theme: &ObjectDef, sim: f64, atte
     rec.reset_time();
     rec.set_duration_secs("sim_time", sim);
     rec.set_time_sequence("attempt", attempt);
-    let _ = rec.log("world/theme", &rerun::Clear::flat());
+    logged(rec.log("world/theme", &rerun::Clear::flat()));
     log_shape(rec, "world/theme", theme);
 }
 

@@ -1,5 +1,6 @@
 //! The world, attempts and episodes of a run, sent to rerun in the run's order.
 
+use super::rerun;
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 

@@ -10,13 +10,13 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::StudyError;
+use super::outputs::Outputs;
 use super::plan::PairTable;
-use super::run::Outputs;
 use crate::analysis::stats::{RUNNING_MEAN, running_mean};
 use crate::dataset::Dataset;
-use crate::novelty::encode::FeatureSet;
+use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::ExperimentResult;
-use crate::sim::summary::episode_rewards;
+use crate::sim::behaviour::episode_rewards;
 
 /// One figure of the report.
 #[derive(Debug, Clone)]

@@ -4,6 +4,7 @@
 //! tables and figures beside ours.
 
 pub mod figures;
+pub mod outputs;
 pub mod plan;
 pub mod report;
 pub mod run;
@@ -22,7 +23,7 @@ pub enum StudyError {
     #[error(transparent)]
     Stacking(#[from] crate::agents::stacking::StackingError),
     #[error(transparent)]
-    Env(#[from] crate::env::EnvError),
+    Env(#[from] crate::sim::episodes::EnvError),
     #[error(transparent)]
     Dataset(#[from] crate::dataset::DatasetError),
     #[error(transparent)]

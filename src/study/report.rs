@@ -5,8 +5,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::figures::Figure;
+use super::outputs::Outputs;
 use super::plan::PairTable;
-use super::run::Outputs;
 use super::summary::DatasetSummary;
 use crate::analysis::stats::mean;
 

@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use super::outputs::Outputs;
 use super::plan::{PairTable, PolicySpec, Study};
 use super::summary::{
     DatasetSummary, ExperimentSummary, PolicySummary, Summary, average_tables, judge_finding,
@@ -20,8 +21,7 @@ use crate::agents::stacking::{
 use crate::agents::td3::Algorithm;
 use crate::analysis::fingerprint::Fingerprint;
 use crate::dataset::Dataset;
-use crate::env::{RunSpec, run_episodes};
-use crate::novelty::encode::FeatureSet;
+use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::{
     ExperimentResult, ExperimentSpec, NoveltyError, Protocol, run_experiments,
 };
@@ -29,6 +29,7 @@ use crate::novelty::suite::Suite;
 use crate::observe::{Observer, Report};
 use crate::recording::{Context, Recorder};
 use crate::scene::Scene;
+use crate::sim::episodes::{RunSpec, run_episodes};
 
 /// How to run a study.
 #[derive(Debug, Clone)]
@@ -54,22 +55,6 @@ struct Sizes {
     epochs: usize,
     /// The classifiers' loss target on our datasets.
     until_loss: Option<f32>,
-}
-
-/// What the stages produce, for the report and its figures.
-pub struct Outputs {
-    /// The summary.
-    pub summary: Summary,
-    /// Per policy: reward of each training episode.
-    pub training: Vec<(String, Vec<f64>)>,
-    /// Per evaluated dataset: the dataset.
-    pub datasets: Vec<(String, Dataset)>,
-    /// Per dataset: the suite's results.
-    pub results: Vec<(String, Vec<ExperimentResult>)>,
-    /// The suite.
-    pub suite: Suite,
-    /// The VoxSim dataset's name, with `--voxsim`.
-    pub voxsim: Option<String>,
 }
 
 /// Runs `study`, reporting stages and their work to `observer` (which can stop it), and

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::plan::{FindingSpec, PairTable, Rule};
 use crate::analysis::fingerprint::Fingerprint;
-use crate::novelty::encode::FeatureSet;
+use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::{ExperimentResult, Protocol, Truth};
 
 /// How a trained policy does.

@@ -7,8 +7,11 @@
 
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{Module, Optimizer};
+use rand_distr::{Distribution, StandardNormal};
 
+use super::mlp::transpose;
 use super::*;
+use crate::agents::replay::Batch;
 
 const OBS: usize = 3;
 const ACT: usize = 2;

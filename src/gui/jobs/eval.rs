@@ -7,11 +7,11 @@ use std::sync::Arc;
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
 use crate::agents::stacking::{EvalJob, ScenePolicy, StackingError, evaluate};
 use crate::dataset::record::EpisodeRecord;
-use crate::env::EnvError;
 use crate::gui::command::EvalCommand;
 use crate::observe::{Observer, Report};
 use crate::recording::Context;
 use crate::scene::Scene;
+use crate::sim::episodes::EnvError;
 
 /// One object of an evaluation.
 #[derive(Debug, Default, Clone)]
@@ -59,7 +59,7 @@ impl Observer for EvalObserver {
 /// Starts the evaluation `cmd` on `scene`, writing what `stackplay eval` writes with the
 /// same arguments.
 pub fn start(jobs: &mut Jobs, scene: &Scene, cmd: &EvalCommand) -> Result<(), String> {
-    let policy_dir = PathBuf::from(&cmd.policy);
+    let policy_dir = cmd.policy.clone();
     let policy = ScenePolicy::load(&policy_dir, scene).map_err(|e| e.to_string())?;
     let names: Vec<String> = scene
         .themes(&cmd.objects)
@@ -104,7 +104,7 @@ pub fn start(jobs: &mut Jobs, scene: &Scene, cmd: &EvalCommand) -> Result<(), St
             seed: cmd.seed,
             hooks: &hooks,
         };
-        let out = PathBuf::from(&cmd.out);
+        let out = cmd.out.clone();
         let ds = match evaluate(job, &observer) {
             Ok(ds) => ds,
             Err(StackingError::Env(EnvError::Stopped)) => {

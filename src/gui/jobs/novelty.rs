@@ -8,13 +8,11 @@ use std::sync::Arc;
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
 use crate::analysis::cca::{CcaTable, cca_table};
 use crate::dataset::Dataset;
-use crate::gui::command::NoveltyCommand;
-use crate::novelty::encode::FeatureSet;
+use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::{
-    ExperimentResult, ExperimentSpec, NoveltyError, Protocol, RepVerdict, run_experiments,
-    write_all_outputs,
+    ExperimentResult, ExperimentSpec, NoveltyError, RepVerdict, run_experiments, write_all_outputs,
 };
-use crate::novelty::suite::Suite;
+use crate::novelty::request::NoveltyRequest;
 use crate::observe::{Observer, Observers, Report};
 
 /// One finished repetition, as the panel shows it.
@@ -114,28 +112,6 @@ impl Observer for NoveltyObserver {
     }
 }
 
-/// The experiments `cmd` asks for, with `stackplay novelty`'s defaults.
-fn specs(cmd: &NoveltyCommand) -> Result<Vec<ExperimentSpec>, String> {
-    let features: FeatureSet = cmd.features.parse().map_err(|e: String| e)?;
-    let protocol: Protocol = cmd.protocol.parse().map_err(|e: String| e)?;
-    let mut base = ExperimentSpec::new("experiment", cmd.known.clone(), features);
-    base.reps = cmd.reps;
-    base.threshold = cmd.threshold;
-    base.protocol = protocol;
-    base.seed = cmd.seed;
-    base.epochs = cmd.epochs;
-    base.until_loss = cmd.until_loss;
-    base.threads = super::worker_threads();
-    base.keep_embeddings = true;
-    match &cmd.suite {
-        Some(name) => Ok(Suite::named(name).map_err(|e| e.to_string())?.specs(&base)),
-        None if cmd.known.is_empty() => {
-            Err("tick at least one known class (or run the suite)".to_owned())
-        }
-        None => Ok(vec![base]),
-    }
-}
-
 fn view(spec: &ExperimentSpec) -> ExperimentView {
     ExperimentView {
         name: spec.name.clone(),
@@ -150,25 +126,25 @@ fn view(spec: &ExperimentSpec) -> ExperimentView {
 }
 
 /// Starts the novelty run `cmd`, writing (with `out`) what `stackplay novelty --out` writes.
-pub fn start(jobs: &mut Jobs, cmd: &NoveltyCommand) -> Result<(), String> {
-    let specs = specs(cmd)?;
-    for spec in &specs {
-        spec.validate().map_err(|e| e.to_string())?;
-    }
+pub fn start(jobs: &mut Jobs, cmd: &NoveltyRequest) -> Result<(), String> {
+    let mut cmd = cmd.clone();
+    // the panel draws every episode's embedding
+    cmd.keep_embeddings = true;
+    cmd.threads = super::worker_threads();
+    let (specs, _) = cmd.specs().map_err(|e| e.to_string())?;
     let feed = Arc::clone(&jobs.novelty);
     let recorder = jobs.recorder();
-    let cmd = cmd.clone();
     *super::read(&feed) = NoveltyFeed {
         title: format!(
             "{}: {} ({} reps, T = {}, {} protocol, seed {})",
-            cmd.dataset,
+            cmd.dataset.display(),
             cmd.suite.as_ref().map_or_else(
                 || format!("known {}", cmd.known.join(", ")),
                 |s| format!("suite {s}")
             ),
             cmd.reps,
             cmd.threshold,
-            cmd.protocol,
+            cmd.protocol.name(),
             cmd.seed
         ),
         experiments: specs.iter().map(view).collect(),
@@ -176,7 +152,7 @@ pub fn start(jobs: &mut Jobs, cmd: &NoveltyCommand) -> Result<(), String> {
         ..NoveltyFeed::default()
     };
     jobs.start(JobKind::Novelty, move |control| {
-        let ds = match Dataset::load(std::path::Path::new(&cmd.dataset)) {
+        let ds = match Dataset::load(&cmd.dataset) {
             Ok(ds) => ds,
             Err(e) => return JobEnd::failed(format!("novelty run failed: {e}")),
         };
@@ -205,7 +181,7 @@ pub fn start(jobs: &mut Jobs, cmd: &NoveltyCommand) -> Result<(), String> {
                 x.result = Some(r.clone());
             }
         });
-        let out = cmd.out.as_ref().map(PathBuf::from);
+        let out = cmd.out.clone();
         let written = results.and_then(|rs| {
             if let Some(dir) = &out {
                 write_all_outputs(&rs, dir)?;

@@ -10,13 +10,12 @@ use bevy::prelude::*;
 
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
 use crate::agents::stacking::{REWARD_SCALE, TrainJob, TrainOutcome, TrainPlan, train_preset};
-use crate::agents::td3::Algorithm;
-use crate::env::{EnvHook, EnvKey};
 use crate::gui::command::TrainCommand;
 use crate::objects::ObjectDef;
 use crate::observe::{Observer, Observers, Report};
 use crate::recording::Context;
 use crate::scene::Scene;
+use crate::sim::episodes::{EnvHook, EnvKey};
 use crate::sim::{CycleSet, SimClock, SimStep, Theme};
 
 /// What the training panel draws.
@@ -184,11 +183,6 @@ fn copy_pose(
     }
 }
 
-fn algorithm(name: &str) -> Result<Algorithm, String> {
-    <Algorithm as clap::ValueEnum>::from_str(name, true)
-        .map_err(|_| format!("unknown algorithm {name:?} (td3 | ddpg)"))
-}
-
 /// Starts training `cmd` on `scene` (continuing the checkpoint in `cmd.out` with `resume`),
 /// as `stackplay train [--resume]` does; the same preset and seed give the same weights.
 pub fn start(
@@ -197,9 +191,9 @@ pub fn start(
     cmd: &TrainCommand,
     resume: bool,
 ) -> Result<(), String> {
-    let algo = algorithm(&cmd.algo)?;
+    let algo = cmd.algo;
     let plan = TrainPlan::new(scene, &cmd.preset, algo, cmd.steps).map_err(|e| e.to_string())?;
-    let out = PathBuf::from(&cmd.out);
+    let out = cmd.out.clone();
     let first_step = if resume {
         crate::agents::policy::read_meta(&out)
             .map_err(|e| format!("nothing to resume in {}: {e}", out.display()))?

@@ -5,10 +5,10 @@ use bevy_egui::egui;
 
 use super::View;
 use super::plots::{self, EVAL_LINE};
-use crate::gui::command::{EvalCommand, UiCommand};
+use crate::gui::command::{EvalCommand, JobCommand, UiCommand};
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::gui::recent::{self, Recent};
-use crate::sim::summary::{RunSummary, episode_rewards};
+use crate::sim::behaviour::{RunSummary, episode_rewards};
 
 /// The evaluation form.
 #[derive(Debug, Clone)]
@@ -39,7 +39,7 @@ impl Default for Form {
 impl Form {
     /// Shows what `c` asked for (a script's job, as if typed in).
     pub fn set(&mut self, c: &EvalCommand, themes: &[String]) {
-        self.policy = c.policy.clone();
+        self.policy = c.policy.display().to_string();
         self.unticked = themes
             .iter()
             .filter(|t| !c.objects.is_empty() && !c.objects.contains(t))
@@ -47,7 +47,7 @@ impl Form {
             .collect();
         self.steps = c.steps;
         self.seed = c.seed;
-        self.out = c.out.clone();
+        self.out = c.out.display().to_string();
     }
 }
 
@@ -114,13 +114,13 @@ pub fn ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs, out: &mut Vec<
             .filter(|t| !f.unticked.contains(t))
             .cloned()
             .collect();
-        out.push(UiCommand::Evaluate(EvalCommand {
-            policy: f.policy.clone(),
+        out.push(UiCommand::Job(JobCommand::Evaluate(EvalCommand {
+            policy: f.policy.clone().into(),
             objects,
             steps: f.steps,
             seed: f.seed,
-            out: f.out.clone(),
-        }));
+            out: f.out.clone().into(),
+        })));
     }
     let feed = read(&jobs.eval);
     if feed.title.is_empty() {

@@ -8,12 +8,13 @@ use egui_plot::{Bar, BarChart, HLine, Legend, Line, MarkerShape, Plot, PlotPoint
 
 use super::plots::{self, THRESHOLD_LINE};
 use crate::analysis::stats::wilson_ci95;
-use crate::gui::command::{NoveltyCommand, UiCommand};
+use crate::dataset::encode::FeatureSet;
+use crate::gui::command::{ImportCommand, JobCommand, UiCommand};
 use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::gui::recent::{self, Recent};
-use crate::novelty::encode::FeatureSet;
-use crate::novelty::experiment::{DEFAULT_THRESHOLD, Truth};
+use crate::novelty::experiment::{DEFAULT_THRESHOLD, Protocol, Truth};
+use crate::novelty::request::NoveltyRequest;
 
 /// A dataset path and when its manifest was written.
 type DatasetKey = (String, Option<std::time::SystemTime>);
@@ -26,10 +27,10 @@ pub struct Form {
     /// its manifest changes: a dataset written after its path was typed in shows up.
     objects: Option<(DatasetKey, Result<Vec<String>, String>)>,
     known: Vec<String>,
-    no_voxml: bool,
+    features: FeatureSet,
     reps: usize,
     threshold: f64,
-    protocol: String,
+    protocol: Protocol,
     seed: u64,
     epochs: usize,
     /// Whether training ends at `until_loss` (otherwise every epoch).
@@ -49,10 +50,10 @@ impl Default for Form {
             dataset: "datasets/mine".to_owned(),
             objects: None,
             known: Vec::new(),
-            no_voxml: false,
+            features: FeatureSet::All,
             reps: 10,
             threshold: DEFAULT_THRESHOLD,
-            protocol: "reference".to_owned(),
+            protocol: Protocol::Reference,
             seed: 0,
             epochs: 500,
             until_loss_on: false,
@@ -67,41 +68,46 @@ impl Default for Form {
 
 impl Form {
     /// Shows what `c` asked for (a script's job, as if typed in).
-    pub fn set(&mut self, c: &NoveltyCommand) {
-        self.dataset = c.dataset.clone();
+    pub fn set(&mut self, c: &NoveltyRequest) {
+        self.dataset = c.dataset.display().to_string();
         if c.suite.is_none() {
             self.known = c.known.clone();
         }
-        self.no_voxml = c.features == "no-voxml";
+        self.features = c.features;
         self.reps = c.reps;
         self.threshold = c.threshold;
-        self.protocol = c.protocol.clone();
+        self.protocol = c.protocol;
         self.seed = c.seed;
         self.epochs = c.epochs;
         self.until_loss_on = c.until_loss.is_some();
         if let Some(l) = c.until_loss {
             self.until_loss = l;
         }
-        self.out = c.out.clone().unwrap_or_default();
+        self.out = c
+            .out
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
     }
 
-    fn command(&self, suite: Option<&str>) -> NoveltyCommand {
-        NoveltyCommand {
-            dataset: self.dataset.clone(),
+    fn command(&self, suite: Option<&str>) -> NoveltyRequest {
+        NoveltyRequest {
+            dataset: self.dataset.clone().into(),
             known: if suite.is_some() {
                 Vec::new()
             } else {
                 self.known.clone()
             },
             suite: suite.map(str::to_owned),
-            features: if self.no_voxml { "no-voxml" } else { "all" }.to_owned(),
+            features: self.features,
             reps: self.reps,
             threshold: self.threshold,
-            protocol: self.protocol.clone(),
+            protocol: self.protocol,
             seed: self.seed,
             epochs: self.epochs,
             until_loss: self.until_loss_on.then_some(self.until_loss),
-            out: (!self.out.trim().is_empty()).then(|| self.out.clone()),
+            out: (!self.out.trim().is_empty()).then(|| self.out.clone().into()),
+            ..NoveltyRequest::default()
         }
     }
 
@@ -151,7 +157,11 @@ fn dataset_ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiComm
         }
         if ui.button("Import").clicked() {
             let [dir, prefix, to] = f.voxsim.clone();
-            out.push(UiCommand::ImportVoxsim(dir, prefix, to.clone()));
+            out.push(UiCommand::Job(JobCommand::ImportVoxsim(ImportCommand {
+                dir: dir.into(),
+                prefix,
+                out: to.clone().into(),
+            })));
             f.dataset = to;
         }
     });
@@ -185,15 +195,15 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
         .show(ui, |ui| {
             ui.label("features");
             ui.horizontal(|ui| {
-                ui.radio_value(&mut f.no_voxml, false, "all");
-                ui.radio_value(&mut f.no_voxml, true, "without VoxML");
+                ui.radio_value(&mut f.features, FeatureSet::All, "all");
+                ui.radio_value(&mut f.features, FeatureSet::NoVoxml, "without VoxML");
             });
             ui.label("protocol");
             egui::ComboBox::from_id_salt("protocol")
-                .selected_text(&f.protocol)
+                .selected_text(f.protocol.name())
                 .show_ui(ui, |ui| {
-                    for p in ["reference", "paper", "robust"] {
-                        ui.selectable_value(&mut f.protocol, p.to_owned(), p);
+                    for p in Protocol::ALL {
+                        ui.selectable_value(&mut f.protocol, p, p.name());
                     }
                 });
             ui.end_row();
@@ -240,13 +250,15 @@ pub fn ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiCommand>
             .add_enabled(!running, egui::Button::new("Run experiment"))
             .clicked()
         {
-            out.push(UiCommand::Novelty(f.command(None)));
+            out.push(UiCommand::Job(JobCommand::Novelty(f.command(None))));
         }
         if ui
             .add_enabled(!running, egui::Button::new("Run the paper's suite A-H"))
             .clicked()
         {
-            out.push(UiCommand::Novelty(f.command(Some("paper"))));
+            out.push(UiCommand::Job(JobCommand::Novelty(
+                f.command(Some("paper")),
+            )));
         }
     });
     let feed = read(&jobs.novelty);

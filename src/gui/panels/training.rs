@@ -8,7 +8,8 @@ use egui_plot::{Legend, Line, Plot, PlotPoints};
 
 use super::View;
 use super::plots::{self, TRAIN_LINE};
-use crate::gui::command::{TrainCommand, UiCommand};
+use crate::agents::td3::Algorithm;
+use crate::gui::command::{JobCommand, TrainCommand, UiCommand};
 use crate::gui::jobs::train::TrainFeed;
 use crate::gui::jobs::{JobKind, Jobs, read};
 
@@ -16,7 +17,7 @@ use crate::gui::jobs::{JobKind, Jobs, read};
 #[derive(Debug, Clone)]
 pub struct Form {
     preset: String,
-    algo: String,
+    algo: Algorithm,
     /// 0: the preset's.
     steps: u64,
     seed: u64,
@@ -28,7 +29,7 @@ impl Default for Form {
     fn default() -> Self {
         Self {
             preset: String::new(),
-            algo: "td3".to_owned(),
+            algo: Algorithm::Td3,
             steps: 0,
             seed: 0,
             out: "policies/mine".to_owned(),
@@ -41,19 +42,19 @@ impl Form {
     /// Shows what `c` asked for (a script's job, as if typed in).
     pub fn set(&mut self, c: &TrainCommand) {
         self.preset = c.preset.clone();
-        self.algo = c.algo.clone();
+        self.algo = c.algo;
         self.steps = c.steps.unwrap_or(self.steps);
         self.seed = c.seed;
-        self.out = c.out.clone();
+        self.out = c.out.display().to_string();
     }
 
     fn command(&self) -> TrainCommand {
         TrainCommand {
             preset: self.preset.clone(),
-            algo: self.algo.clone(),
+            algo: self.algo,
             steps: (self.steps > 0).then_some(self.steps),
             seed: self.seed,
-            out: self.out.clone(),
+            out: self.out.clone().into(),
         }
     }
 }
@@ -81,8 +82,8 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form, v: &View) {
         ui.end_row();
         ui.label("algorithm");
         ui.horizontal(|ui| {
-            ui.radio_value(&mut f.algo, "td3".to_owned(), "TD3");
-            ui.radio_value(&mut f.algo, "ddpg".to_owned(), "DDPG");
+            ui.radio_value(&mut f.algo, Algorithm::Td3, "TD3");
+            ui.radio_value(&mut f.algo, Algorithm::Ddpg, "DDPG");
         });
         ui.end_row();
         ui.label("steps");
@@ -138,14 +139,14 @@ fn buttons_ui(ui: &mut egui::Ui, f: &Form, jobs: &Jobs, training: bool, out: &mu
         .add_enabled(!training, egui::Button::new("Start"))
         .clicked()
     {
-        out.push(UiCommand::Train(f.command()));
+        out.push(UiCommand::Job(JobCommand::Train(f.command())));
     }
     if ui
         .add_enabled(!training, egui::Button::new("Resume"))
         .on_hover_text("continue the stopped run in the policy directory")
         .clicked()
     {
-        out.push(UiCommand::ResumeTrain(f.command()));
+        out.push(UiCommand::Job(JobCommand::ResumeTrain(f.command())));
     }
     let paused = jobs.paused();
     if ui
@@ -155,18 +156,18 @@ fn buttons_ui(ui: &mut egui::Ui, f: &Form, jobs: &Jobs, training: bool, out: &mu
         )
         .clicked()
     {
-        out.push(UiCommand::PauseJob(!paused));
+        out.push(UiCommand::Job(JobCommand::Pause(!paused)));
     }
     if ui
         .add_enabled(training, egui::Button::new("Stop"))
         .on_hover_text("save a checkpoint that Resume continues")
         .clicked()
     {
-        out.push(UiCommand::StopJob);
+        out.push(UiCommand::Job(JobCommand::Stop));
     }
     let mut watch = jobs.watch.load(Ordering::Relaxed);
     if ui.checkbox(&mut watch, "watch (real speed)").changed() {
-        out.push(UiCommand::WatchTraining(watch));
+        out.push(UiCommand::Job(JobCommand::WatchTraining(watch)));
     }
 }
 

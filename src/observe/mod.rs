@@ -1,0 +1,150 @@
+//! One observer for long work: training steps, attempts, CNN epochs and novelty repetitions
+//! are reported through [`Observer`], which can also ask the work to stop. The CLI's progress
+//! bars and Ctrl-C, the window's plots and Stop button, and the rerun recorder are observers
+//! of the same jobs.
+
+use std::sync::Arc;
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::dataset::record::EpisodeRecord;
+
+pub mod reports;
+pub use reports::{RepReport, StepInfo};
+
+/// What long work reports, as it happens.
+#[derive(Debug, Clone, Copy)]
+pub enum Report<'a> {
+    /// An attempt was made and recorded (run, eval, a person's click).
+    Attempt {
+        /// The theme's object name.
+        object: &'a str,
+        /// Its record row.
+        record: &'a EpisodeRecord,
+        /// Whether the episode ended with it.
+        done: bool,
+    },
+    /// One training timestep (reward, running mean, losses when an update ran).
+    TrainStep {
+        /// The step.
+        info: &'a StepInfo,
+        /// Steps the training runs to.
+        total: u64,
+    },
+    /// A CNN training epoch ended.
+    CnnEpoch {
+        /// Experiment name.
+        experiment: &'a str,
+        /// Repetition index.
+        rep: usize,
+        /// 0-based epoch.
+        epoch: usize,
+        /// Epochs in all.
+        epochs: usize,
+        /// Mean training loss of the epoch.
+        loss: f32,
+        /// Epochs of the budget this report accounts for: 1, or the rest of `epochs` when
+        /// the training ends early after this epoch (`until_loss`), so progress adds up.
+        units: usize,
+    },
+    /// A novelty repetition finished: its verdicts and embeddings.
+    NoveltyRep(&'a RepReport<'a>),
+    /// A stage of a longer job began (`stackplay paper`): its name and its units of work
+    /// (training steps, attempts or classifier epochs, reported as they are done).
+    Stage {
+        /// What the stage does.
+        name: &'a str,
+        /// Units of work it reports.
+        units: u64,
+    },
+}
+
+/// Receives reports of long work and may ask it to stop.
+///
+/// Reports may come from several threads at once.
+pub trait Observer: Sync {
+    /// Takes one report.
+    fn report(&self, report: &Report<'_>);
+
+    /// Whether the work should stop at its next safe point (training leaves a checkpoint;
+    /// other work ends with a "stopped" error and writes nothing).
+    fn should_stop(&self) -> bool {
+        false
+    }
+}
+
+/// Observes nothing and never stops.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Silent;
+
+impl Observer for Silent {
+    fn report(&self, _: &Report<'_>) {}
+}
+
+/// Several observers as one: every report goes to each; stops when any asks.
+#[derive(Default)]
+pub struct Observers<'a>(pub Vec<&'a dyn Observer>);
+
+impl Observer for Observers<'_> {
+    fn report(&self, report: &Report<'_>) {
+        for o in &self.0 {
+            o.report(report);
+        }
+    }
+
+    fn should_stop(&self) -> bool {
+        self.0.iter().any(|o| o.should_stop())
+    }
+}
+
+/// A stop request shared between whoever asks (Ctrl-C, a Stop button, a test) and the work.
+#[derive(Debug, Clone, Default)]
+pub struct StopSignal(Arc<AtomicBool>);
+
+impl StopSignal {
+    /// A signal nobody has raised.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Asks the work to stop.
+    pub fn raise(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether a stop was asked for.
+    pub fn is_raised(&self) -> bool {
+        self.0.load(Ordering::SeqCst)
+    }
+
+    /// The process's Ctrl-C signal: raised when the user presses Ctrl-C. The handler is
+    /// installed once per process; later calls share the same signal.
+    pub fn ctrl_c() -> Result<Self, ObserveError> {
+        static SIGNAL: OnceLock<Result<StopSignal, String>> = OnceLock::new();
+        SIGNAL
+            .get_or_init(|| {
+                let s = StopSignal::new();
+                let raised = s.clone();
+                ctrlc::set_handler(move || raised.raise())
+                    .map(|()| s)
+                    .map_err(|e| e.to_string())
+            })
+            .clone()
+            .map_err(ObserveError::CtrlC)
+    }
+}
+
+impl Observer for StopSignal {
+    fn report(&self, _: &Report<'_>) {}
+
+    fn should_stop(&self) -> bool {
+        self.is_raised()
+    }
+}
+
+/// Errors of setting up observers.
+#[derive(Debug, thiserror::Error)]
+pub enum ObserveError {
+    #[error("cannot catch Ctrl-C: {0}")]
+    CtrlC(String),
+}

@@ -1,0 +1,107 @@
+//! How a run of episodes went (the behaviour table of `run` and `policy-check`): episodes
+//! and attempts, the fraction stacked and stacked at the first attempt, the mean episode
+//! reward, from its records.
+
+use serde::Serialize;
+
+use crate::dataset::record::EpisodeRecord;
+
+/// How a run of episodes went: the figures `stackplay run --json` prints.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    pub object: String,
+    pub episodes: usize,
+    pub attempts: usize,
+    /// Episodes that ended in a stack.
+    pub stacked_fraction: f64,
+    /// Episodes stacked on their first attempt.
+    pub first_attempt_fraction: f64,
+    pub mean_episode_reward: f64,
+}
+
+/// The reward of each episode: the cumulative reward of its last attempt.
+pub fn episode_rewards(records: &[EpisodeRecord]) -> Vec<f64> {
+    let mut out = Vec::new();
+    for (i, r) in records.iter().enumerate() {
+        if records.get(i + 1).is_none_or(|n| n.episode != r.episode) {
+            out.push(r.cum_reward);
+        }
+    }
+    out
+}
+
+impl RunSummary {
+    /// Summarises `records` (rows of whole episodes, in episode order) of `object`.
+    pub fn of(object: &str, records: &[EpisodeRecord]) -> Self {
+        let mut episodes = 0usize;
+        let mut stacked = 0usize;
+        let mut first = 0usize;
+        let mut total_reward = 0.0;
+        let mut attempt_in_episode = 0usize;
+        for (i, r) in records.iter().enumerate() {
+            attempt_in_episode += 1;
+            let last = records.get(i + 1).is_none_or(|n| n.episode != r.episode);
+            // A stack (reward >= 100) only ever ends an episode.
+            if r.reward >= 100.0 {
+                stacked += 1;
+                if attempt_in_episode == 1 {
+                    first += 1;
+                }
+            }
+            if last {
+                episodes += 1;
+                total_reward += r.cum_reward;
+                attempt_in_episode = 0;
+            }
+        }
+        let frac = |k: usize| {
+            if episodes == 0 {
+                0.0
+            } else {
+                k as f64 / episodes as f64
+            }
+        };
+        Self {
+            object: object.to_owned(),
+            episodes,
+            attempts: records.len(),
+            stacked_fraction: frac(stacked),
+            first_attempt_fraction: frac(first),
+            mean_episode_reward: if episodes == 0 {
+                0.0
+            } else {
+                total_reward / episodes as f64
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(episode: u32, reward: f64, cum: f64) -> EpisodeRecord {
+        EpisodeRecord {
+            episode,
+            reward,
+            cum_reward: cum,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn counts_stacks_first_attempts_and_episode_rewards() {
+        let rows = [
+            row(0, 1000.0, 1000.0),
+            row(1, 9.0, 9.0),
+            row(1, 900.0, 909.0),
+            row(2, -1.0, -1.0),
+            row(2, 9.0, 8.0),
+        ];
+        let s = RunSummary::of("x", &rows);
+        assert_eq!((s.episodes, s.attempts), (3, 5));
+        assert!((s.stacked_fraction - 2.0 / 3.0).abs() < 1e-12);
+        assert!((s.first_attempt_fraction - 1.0 / 3.0).abs() < 1e-12);
+        assert!((s.mean_episode_reward - (1000.0 + 909.0 + 8.0) / 3.0).abs() < 1e-9);
+    }
+}

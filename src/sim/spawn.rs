@@ -1,0 +1,131 @@
+//! Spawning the world: the static ground and destination at startup, and each episode's
+//! theme at its home position with its start rotation; the colliders of object shapes.
+
+use super::*;
+
+/// The rapier collider of an object's shape.
+pub fn collider(shape: &Shape) -> Collider {
+    match shape {
+        Shape::Cuboid { size } => Collider::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0),
+        Shape::Ball { diameter } => Collider::ball(diameter / 2.0),
+        Shape::Cylinder { diameter, height } => Collider::cylinder(height / 2.0, diameter / 2.0),
+        Shape::Capsule { diameter, length } => {
+            Collider::capsule_y((length - diameter) / 2.0, diameter / 2.0)
+        }
+        Shape::Cone { diameter, height } => Collider::cone(height / 2.0, diameter / 2.0),
+        Shape::ConvexHull { points } => {
+            let pts: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
+            // Validation guarantees >= 4 finite points; a degenerate (flat) hull falls back to its box.
+            Collider::convex_hull(&pts).unwrap_or_else(|| {
+                let (lo, hi) = geometry::local_aabb(shape);
+                let h = (hi - lo).max(Vec3::splat(1e-4)) / 2.0;
+                Collider::cuboid(h.x, h.y, h.z)
+            })
+        }
+    }
+}
+
+pub(super) fn material_bundle(
+    def: &ObjectDef,
+) -> (Collider, Friction, Restitution, ColliderMassProperties) {
+    (
+        collider(&def.shape),
+        Friction::coefficient(def.material.friction),
+        Restitution::coefficient(def.material.restitution),
+        ColliderMassProperties::Density(def.material.density),
+    )
+}
+
+/// Height of the destination's top surface, metres.
+pub(super) fn dest_top(settings: &SimSettings) -> f32 {
+    let (lo, hi) = geometry::local_aabb(&settings.destination.shape);
+    hi.y - lo.y
+}
+
+pub(super) fn spawn_static_world(mut commands: Commands, settings: Res<SimSettings>) {
+    let ground_half = 5.0;
+    commands.spawn((
+        Ground,
+        Name::new("ground"),
+        RigidBody::Fixed,
+        Collider::cuboid(ground_half, 0.5, ground_half),
+        Friction::coefficient(settings.scene.physics.ground_friction),
+        Transform::from_xyz(0.0, -0.5, 0.0),
+    ));
+    let (lo, _) = geometry::local_aabb(&settings.destination.shape);
+    commands.spawn((
+        Destination,
+        Name::new(settings.destination.pred.clone()),
+        RigidBody::Fixed,
+        material_bundle(&settings.destination),
+        Transform::from_xyz(0.0, -lo.y, 0.0),
+    ));
+}
+
+/// Where a theme waits at the start of an episode: on the ground, three widths from the destination.
+pub(super) fn home_position(settings: &SimSettings, rot: Quat) -> Vec3 {
+    let (lo, _) = geometry::aabb(&settings.theme.shape, rot);
+    Vec3::new(
+        -3.0 * settings.dest_width(),
+        -lo.y + settings.scene.place_gap,
+        0.0,
+    )
+}
+
+pub(super) fn start_rotation(mode: StartRotation, rng: &mut ChaCha8Rng) -> Quat {
+    match mode {
+        StartRotation::Identity => Quat::IDENTITY,
+        StartRotation::RandomAxisAligned => {
+            let quarter = |r: &mut ChaCha8Rng| {
+                f32::from(r.random_range(0u8..4)) * std::f32::consts::FRAC_PI_2
+            };
+            let (x, y, z) = (quarter(rng), quarter(rng), quarter(rng));
+            Quat::from_euler(EulerRot::XYZ, x, y, z)
+        }
+    }
+}
+
+pub(super) fn spawn_episode(
+    mut commands: Commands,
+    mut cycle: ResMut<AttemptCycle>,
+    settings: Res<SimSettings>,
+    themes: Query<Entity, With<Theme>>,
+    mut started: MessageWriter<EpisodeStarted>,
+) {
+    let Some((episode, seed)) = cycle.episode_request.take() else {
+        return;
+    };
+    for e in &themes {
+        commands.entity(e).despawn();
+    }
+    cycle.rng = ChaCha8Rng::seed_from_u64(seed);
+    let rot = start_rotation(settings.scene.start_rotation, &mut cycle.rng);
+    let physics = &settings.scene.physics;
+    commands.spawn((
+        Theme,
+        Name::new(settings.theme.pred.clone()),
+        RigidBody::Dynamic,
+        material_bundle(&settings.theme),
+        Velocity::zero(),
+        ExternalImpulse::default(),
+        Damping {
+            linear_damping: physics.linear_damping,
+            angular_damping: physics.angular_damping,
+        },
+        Transform::from_translation(home_position(&settings, rot)).with_rotation(rot),
+        Sleeping {
+            sleeping: settings.scene.start_asleep,
+            ..default()
+        },
+    ));
+    cycle.episode = episode;
+    cycle.attempt = 0;
+    cycle.cum_reward = 0.0;
+    cycle.flight = InFlight::default();
+    cycle.phase = Phase::Ready;
+    started.write(EpisodeStarted {
+        object: settings.theme.pred.clone(),
+        episode,
+        seed,
+    });
+}

@@ -1,0 +1,214 @@
+//! The plugin runs in a bare App with `MinimalPlugins`: no window, no GPU.
+
+use bevy::ecs::message::{MessageCursor, Messages};
+use bevy::prelude::*;
+use stackplay::scene::Scene;
+use stackplay::sim::drive::{SimDriverPlugin, SimMode, SimRate};
+use stackplay::sim::{
+    AttemptCycle, AttemptFinished, EpisodeStarted, Outcome, Phase, Released, SimClock, SimSettings,
+    StackingPlugin, Theme,
+};
+
+/// A minimal App running one physics step per update, as a window's real-time mode does.
+fn windowless_app(scene: &Scene, theme: &str) -> App {
+    let theme = scene.theme(theme).expect("theme").clone();
+    let mut app = App::new();
+    app.add_plugins((MinimalPlugins, TransformPlugin))
+        .add_plugins(StackingPlugin {
+            settings: SimSettings::new(scene, &theme),
+        })
+        .add_plugins(SimDriverPlugin {
+            rate: SimRate::new(SimMode::Steps(1)),
+        });
+    app.update();
+    app
+}
+
+#[test]
+fn plugin_runs_an_attempt_in_a_minimal_app() {
+    let scene =
+        Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))
+            .expect("scene");
+    let mut app = windowless_app(&scene, "cube");
+    app.world_mut()
+        .resource_mut::<AttemptCycle>()
+        .request_episode(0, 1);
+    app.update();
+    assert_eq!(app.world().resource::<AttemptCycle>().phase(), Phase::Ready);
+    app.world_mut()
+        .resource_mut::<AttemptCycle>()
+        .submit_action([500.0, 500.0])
+        .expect("a valid action");
+    let mut cursor = MessageCursor::<AttemptFinished>::default();
+    let mut result = None;
+    for _ in 0..200 {
+        app.update();
+        let messages = app.world().resource::<Messages<AttemptFinished>>();
+        if let Some(r) = cursor.read(messages).last() {
+            result = Some(r.0);
+            break;
+        }
+    }
+    let r = result.expect("the attempt finishes within the settle limit");
+    assert_eq!(r.outcome, Outcome::Stacked);
+    assert_eq!(r.record.reward, 1000.0);
+    assert_eq!(r.record.observation[0], 2.0);
+    // The cube rests on the 0.1 m destination: its centre is 0.15 m up.
+    let mut q = app.world_mut().query_filtered::<&Transform, With<Theme>>();
+    let y = q.single(app.world()).expect("one theme").translation.y;
+    assert!((y - 0.15).abs() < 0.005, "theme centre at {y}");
+    assert!(r.done);
+}
+
+fn paper() -> Scene {
+    Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))
+        .expect("scene")
+}
+
+#[test]
+fn env_refuses_bad_actions_and_steps_after_the_end() {
+    use stackplay::sim::episodes::{EnvError, StackEnv};
+    let scene = paper();
+    let mut env = StackEnv::new(&scene, scene.theme("cube").expect("cube"));
+    assert!(matches!(env.step([500.0, 500.0]), Err(EnvError::NotReset)));
+    env.reset(3);
+    assert!(matches!(
+        env.step([f32::NAN, 500.0]),
+        Err(EnvError::ActionOutOfRange(..))
+    ));
+    assert!(matches!(
+        env.step([500.0, 1000.5]),
+        Err(EnvError::ActionOutOfRange(..))
+    ));
+    // A far miss: the cube lands on the ground, nowhere near the destination.
+    let miss = env.step([0.0, 0.0]).expect("miss");
+    assert_eq!(
+        (miss.outcome, miss.reward, miss.done),
+        (Outcome::Missed, -1.0, false)
+    );
+    assert_eq!(miss.obs[0], 1.0);
+    let hit = env.step([500.0, 500.0]).expect("stack");
+    assert_eq!(
+        (hit.outcome, hit.reward, hit.done),
+        (Outcome::Stacked, 900.0, true)
+    );
+    assert_eq!(hit.record.cum_reward, 899.0);
+    assert_eq!(hit.record.cum_mean_reward, 449.5);
+    assert!(matches!(
+        env.step([500.0, 500.0]),
+        Err(EnvError::EpisodeOver)
+    ));
+}
+
+#[test]
+fn vectorised_envs_match_single_ones() {
+    use stackplay::sim::episodes::{StackEnv, VecStackEnv};
+    let scene = paper();
+    let theme = scene.theme("capsule").expect("capsule");
+    let venv = VecStackEnv::new(&scene, theme, 2);
+    venv.reset(&[11, 12]).expect("reset");
+    let actions = [[495.0, 503.0], [520.0, 480.0]];
+    let steps = venv.step(&actions);
+    for (i, seed) in [11u64, 12].into_iter().enumerate() {
+        let mut env = StackEnv::new(&scene, theme);
+        env.reset(seed);
+        let single = env.step(actions[i]).expect("step");
+        let vec = steps[i].as_ref().expect("vec step");
+        assert_eq!(single.record, vec.record);
+    }
+}
+
+/// Two readers of the cycle's messages (say the env and a recorder) each see every message.
+#[test]
+fn every_reader_sees_every_attempt_message() {
+    let scene = paper();
+    let mut app = windowless_app(&scene, "sphere");
+    app.world_mut()
+        .resource_mut::<AttemptCycle>()
+        .request_episode(4, 9);
+    app.update();
+    let started = app.world().resource::<Messages<EpisodeStarted>>();
+    let mut c = MessageCursor::<EpisodeStarted>::default();
+    let s: Vec<_> = c.read(started).cloned().collect();
+    assert_eq!(s.len(), 1);
+    assert_eq!(
+        (s[0].object.as_str(), s[0].episode, s[0].seed),
+        ("sphere", 4, 9)
+    );
+    app.world_mut()
+        .resource_mut::<AttemptCycle>()
+        .submit_action([520.0, 480.0])
+        .expect("a valid action");
+    let (mut a, mut b) = (
+        MessageCursor::<AttemptFinished>::default(),
+        MessageCursor::default(),
+    );
+    let mut released = MessageCursor::<Released>::default();
+    let mut release = None;
+    for _ in 0..400 {
+        app.update();
+        if let Some(r) = released
+            .read(app.world().resource::<Messages<Released>>())
+            .last()
+        {
+            release = Some(*r);
+        }
+        if !app
+            .world()
+            .resource::<Messages<AttemptFinished>>()
+            .is_empty()
+        {
+            break;
+        }
+    }
+    let messages = app.world().resource::<Messages<AttemptFinished>>();
+    let first: Vec<_> = a.read(messages).map(|m| m.0).collect();
+    let second: Vec<_> = b.read(messages).map(|m| m.0).collect();
+    assert_eq!(first.len(), 1, "one attempt finished");
+    assert_eq!(first, second, "the second reader got the same message");
+    let rel = release.expect("a release message came before the result");
+    assert_eq!(rel.action, [520.0, 480.0]);
+    assert_eq!((rel.episode, rel.attempt), (4, 1));
+    assert_eq!(first[0].record.action, [520.0, 480.0]);
+    let j = first[0].record.jitter;
+    assert_eq!([rel.jitter.x, rel.jitter.y, rel.jitter.z].map(f64::from), j);
+    // The target lies on the destination's top (0.1 m), 20 units right of the centre.
+    assert!((rel.target.y - 0.1).abs() < 1e-6, "target {:?}", rel.target);
+    assert!(rel.target.x > 0.0 && rel.target.z < 0.0);
+}
+
+#[test]
+fn the_driver_runs_as_many_physics_steps_as_asked() {
+    let scene = paper();
+    let mut app = windowless_app(&scene, "cube");
+    let steps = |app: &App| app.world().resource::<SimClock>().steps;
+    let before = steps(&app);
+    app.world_mut().resource_mut::<SimRate>().mode = SimMode::Steps(3);
+    app.update();
+    assert_eq!(steps(&app), before + 3, "fast-forward: 3 steps an update");
+    app.world_mut().resource_mut::<SimRate>().paused = true;
+    app.update();
+    assert_eq!(steps(&app), before + 3, "paused: none");
+    app.world_mut().resource_mut::<SimRate>().single_step = true;
+    app.update();
+    app.update();
+    assert_eq!(steps(&app), before + 4, "single step: exactly one");
+}
+
+#[test]
+fn the_cycle_itself_refuses_bad_actions() {
+    let scene = paper();
+    let mut app = windowless_app(&scene, "cube");
+    let mut cycle = app.world_mut().resource_mut::<AttemptCycle>();
+    for bad in [
+        [f32::NAN, 500.0],
+        [500.0, f32::INFINITY],
+        [-1.0, 0.0],
+        [0.0, 1000.5],
+    ] {
+        assert!(cycle.submit_action(bad).is_err(), "{bad:?} was taken");
+        assert!(!cycle.has_pending());
+    }
+    assert!(cycle.submit_action([0.0, 1000.0]).is_ok());
+    assert!(cycle.has_pending());
+}

@@ -1,0 +1,26 @@
+//! stackplay's integration tests, one binary: each module below was once a binary of its
+//! own, and each linked the whole library (bevy, rapier, rerun, candle) again.
+//!
+//! `cargo test --release` runs every test that needs no outside data. The tests that read
+//! the original VoxSim logs are ignored unless asked for:
+//! `STACKPLAY_VOXSIM=DIR cargo test --release -- --include-ignored` (README, "Tests").
+//! A module's tests alone: `cargo test --release -- novelty_reference::`.
+
+mod common;
+
+mod atomic;
+mod behaviour;
+mod cli;
+mod config_files;
+mod determinism;
+mod docs_links;
+mod fidelity;
+mod headless;
+mod learn;
+mod novelty_reference;
+mod paper;
+mod recording;
+mod seams;
+mod td3;
+mod td3_pendulum;
+mod window;
