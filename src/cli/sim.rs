@@ -9,8 +9,8 @@ use stackplay::dataset::io::records_to_csv;
 use stackplay::observe::Observers;
 use stackplay::recording::Context as RecContext;
 use stackplay::scene::Scene;
-use stackplay::sim::episodes::{RunSpec, run_episodes};
 use stackplay::sim::behaviour::RunSummary;
+use stackplay::sim::episodes::{RunSpec, run_episodes};
 
 use super::{Bar, Count, RerunArgs, scene_path};
 

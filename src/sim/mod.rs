@@ -10,12 +10,12 @@
 //! runs: as often as it needs headless, k times a frame, once a frame, or not at all in a
 //! window. What happens is published as messages ([`events`]).
 
+pub mod behaviour;
 pub mod drive;
 pub mod episodes;
 pub mod events;
 pub mod geometry;
 pub mod rules;
-pub mod behaviour;
 
 mod attempt;
 mod spawn;

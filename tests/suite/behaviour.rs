@@ -6,8 +6,8 @@ use std::path::Path;
 use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::observe::Silent;
 use stackplay::scene::Scene;
-use stackplay::sim::episodes::{EnvHooks, RunSpec, run_episodes};
 use stackplay::sim::behaviour::RunSummary;
+use stackplay::sim::episodes::{EnvHooks, RunSpec, run_episodes};
 
 const EPISODES: u32 = 100;
 const SEED: u64 = 2021;

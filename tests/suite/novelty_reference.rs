@@ -2,7 +2,6 @@
 //! `STACKPLAY_VOXSIM` names. They are ignored in a plain `cargo test` (reported as ignored,
 //! never as passed); `-- --include-ignored` runs them, and CI always does.
 
-
 use stackplay::analysis::cca::cca_table;
 use stackplay::dataset::Dataset;
 use stackplay::dataset::encode::FeatureSet;

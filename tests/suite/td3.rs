@@ -1,6 +1,5 @@
 //! TD3/DDPG: reproducibility, policy files, and the contract errors.
 
-
 use stackplay::agents::policy::{PolicyInfo, StackingInfo, WEIGHTS_FILE};
 use stackplay::agents::td3::evaluate;
 use stackplay::agents::{
