@@ -22,3 +22,4 @@ pub mod scene;
 pub mod seeds;
 pub mod sim;
 pub mod study;
+pub mod sweep;

@@ -40,6 +40,10 @@ enum Command {
     /// The whole study: train, evaluate, CCA, experiments A-H, a report with the paper's
     /// tables and figures beside ours.
     Paper(cli::paper::PaperArgs),
+    /// A study over crossed factors (seeds, scenes, thresholds, ...) as independent units,
+    /// run here (`local`) or as Slurm job arrays (`slurm`), merged into one report.
+    #[command(subcommand)]
+    Sweep(cli::sweep::SweepCommand),
     /// Benchmarks (not tests): `bench sim`, `bench cnn`, `bench td3`.
     #[command(subcommand)]
     Bench(Bench),
@@ -82,6 +86,7 @@ fn main() -> std::process::ExitCode {
         Command::Novelty(a) => cli::novelty::run_novelty(&a),
         Command::Fingerprint(a) => cli::novelty::run_fingerprint(&a),
         Command::Paper(a) => cli::paper::paper(a),
+        Command::Sweep(c) => cli::sweep::sweep(c),
         Command::Bench(Bench::Cnn(a)) => cli::novelty::run_bench_cnn(&a),
         Command::Bench(Bench::Sim(a)) => cli::sim::bench_sim(a),
         Command::Bench(Bench::Td3(a)) => cli::td3::run_bench_td3(a),

@@ -95,8 +95,49 @@ pub fn fpr_at_95_tpr(pos: &[f64], neg: &[f64]) -> Option<f64> {
     Some(neg.iter().filter(|&&s| s >= threshold).count() as f64 / neg.len() as f64)
 }
 
+/// Student's t quantile t(0.975, df) for df degrees of freedom (tabulated to 30, then the
+/// values at 40, 60 and 120, then the normal 1.96).
+fn t975(df: usize) -> f64 {
+    const TABLE: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    match df {
+        0 => f64::NAN,
+        1..=30 => TABLE[df - 1],
+        31..=40 => 2.021,
+        41..=60 => 2.000,
+        61..=120 => 1.980,
+        _ => 1.960,
+    }
+}
+
+/// The 95% interval of the mean of `xs` by Student's t, `mean ± t(0.975, n-1) sd / √n`,
+/// clipped to `[lo, hi]` (accuracies: 0 and 1); one value gives the point itself.
+pub fn t_interval95(xs: &[f64], (lo, hi): (f64, f64)) -> [f64; 2] {
+    let m = mean(xs);
+    if xs.len() < 2 {
+        return [m, m];
+    }
+    let half = t975(xs.len() - 1) * std_sample(xs) / (xs.len() as f64).sqrt();
+    [(m - half).max(lo), (m + half).min(hi)]
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_t_interval_of_five_values_is_the_textbook_one() {
+        // 1..5: mean 3, sd 1.5811, t(0.975, 4) = 2.776 (tables), half width 1.9630
+        let [lo, hi] = super::t_interval95(&[1.0, 2.0, 3.0, 4.0, 5.0], (0.0, 10.0));
+        assert!(
+            (lo - 1.0370).abs() < 1e-3 && (hi - 4.9630).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        assert_eq!(super::t_interval95(&[0.9, 1.0], (0.0, 1.0))[1], 1.0);
+        assert_eq!(super::t_interval95(&[0.4], (0.0, 1.0)), [0.4, 0.4]);
+    }
+
     use super::*;
     use rand::{Rng, SeedableRng};
 

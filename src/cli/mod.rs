@@ -5,6 +5,7 @@ pub mod learn;
 pub mod novelty;
 pub mod paper;
 pub mod sim;
+pub mod sweep;
 pub mod td3;
 
 use std::path::{Path, PathBuf};

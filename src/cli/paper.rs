@@ -45,9 +45,26 @@ pub struct PaperArgs {
 }
 
 /// One progress bar per stage, counting the stage's units as the library reports them.
-struct StageBars {
+pub struct StageBars {
     quiet: bool,
     bar: Mutex<ProgressBar>,
+}
+
+impl StageBars {
+    /// No bar yet; hidden ones when `quiet`.
+    pub fn new(quiet: bool) -> Self {
+        Self {
+            quiet,
+            bar: Mutex::new(ProgressBar::hidden()),
+        }
+    }
+
+    /// Clears the last bar.
+    pub fn finish(&self) {
+        if let Ok(bar) = self.bar.lock() {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 impl Observer for StageBars {
@@ -92,16 +109,11 @@ pub fn paper(args: PaperArgs) -> Result<()> {
     };
     let recorder = args.rerun.open("stackplay paper")?;
     let stop = StopSignal::ctrl_c()?;
-    let bars = StageBars {
-        quiet: args.quiet || args.json,
-        bar: Mutex::new(ProgressBar::hidden()),
-    };
+    let bars = StageBars::new(args.quiet || args.json);
     let observers = Observers(vec![&bars, &stop]);
     let summary = run_study(&study, &opts, recorder.as_ref(), &observers)
         .with_context(|| format!("study {}", path.display()))?;
-    if let Ok(bar) = bars.bar.lock() {
-        bar.finish_and_clear();
-    }
+    bars.finish();
     super::finish_recording(recorder)?;
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);

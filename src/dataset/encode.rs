@@ -15,7 +15,7 @@ pub enum EncodeError {
 
 /// Which record columns the classifier sees; written and read as `"all"` or `"no-voxml"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(try_from = "String")]
+#[serde(try_from = "String", into = "&'static str")]
 pub enum FeatureSet {
     /// The 19 features: rotation before .. jitter, observation .. cumulative mean reward.
     #[serde(rename = "all")]
@@ -55,6 +55,12 @@ impl FeatureSet {
             FeatureSet::All => "all",
             FeatureSet::NoVoxml => "no-voxml",
         }
+    }
+}
+
+impl From<FeatureSet> for &'static str {
+    fn from(f: FeatureSet) -> Self {
+        f.name()
     }
 }
 

@@ -57,6 +57,11 @@ pub enum Report<'a> {
         /// Units of work it reports.
         units: u64,
     },
+    /// A unit of a sweep's stage finished (`stackplay sweep local`).
+    UnitDone {
+        /// The stage's name.
+        stage: &'a str,
+    },
 }
 
 /// Receives reports of long work and may ask it to stop.

@@ -32,7 +32,7 @@ pub struct StepInfo {
 }
 
 /// Ground truth of a candidate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Truth {
     /// Its kind is not among the known classes.

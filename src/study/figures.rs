@@ -27,8 +27,8 @@ pub struct Figure {
     pub caption: String,
 }
 
-type Drawn = Result<(), Box<dyn Error>>;
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(crate) type Drawn = Result<(), Box<dyn Error>>;
+pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
@@ -41,8 +41,24 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-fn colour(i: usize) -> RGBColor {
+pub(crate) fn colour(i: usize) -> RGBColor {
     PALETTE[i % PALETTE.len()]
+}
+
+/// A figure of `size` drawn by `draw` on a white page, as SVG text.
+pub(crate) fn render_svg(
+    size: (u32, u32),
+    draw: &dyn Fn(&Area) -> Drawn,
+) -> Result<String, String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        root.fill(&WHITE)
+            .map_err(|e| e.to_string())
+            .and_then(|()| draw(&root).map_err(|e| e.to_string()))
+            .and_then(|()| root.present().map_err(|e| e.to_string()))?;
+    }
+    Ok(svg)
 }
 
 /// The figures drawn so far, and the folder they go to.
@@ -60,18 +76,10 @@ impl Sheet<'_> {
         size: (u32, u32),
         draw: &dyn Fn(&Area) -> Drawn,
     ) -> Result<(), StudyError> {
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-            root.fill(&WHITE)
-                .map_err(|e| e.to_string())
-                .and_then(|()| draw(&root).map_err(|e| e.to_string()))
-                .and_then(|()| root.present().map_err(|e| e.to_string()))
-                .map_err(|msg| StudyError::Figure {
-                    name: name.to_owned(),
-                    msg,
-                })?;
-        }
+        let svg = render_svg(size, draw).map_err(|msg| StudyError::Figure {
+            name: name.to_owned(),
+            msg,
+        })?;
         let path = self.dir.join(name);
         crate::fsutil::write_file_atomic(&path, svg.as_bytes())
             .map_err(|e| StudyError::io(&path, e))?;
@@ -254,7 +262,7 @@ fn curves(a: &Area, title: &str, named: &[(String, Vec<f64>)], xdesc: &str) -> D
 }
 
 /// The chart's legend in a framed box at `at`.
-fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
+pub(crate) fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, SVGBackend<'b>, CT>,
     at: SeriesLabelPosition,
 ) -> Drawn {

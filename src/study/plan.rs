@@ -43,6 +43,21 @@ pub struct QuickSizes {
     pub until_loss: Option<f32>,
 }
 
+/// The sizes a run uses, from the study file (or its `quick` sizes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sizes {
+    /// Training timesteps of every policy (`None`: each preset's own).
+    pub train_steps: Option<u64>,
+    /// Evaluation timesteps per object.
+    pub timesteps: usize,
+    /// Novelty repetitions.
+    pub reps: usize,
+    /// Classifier epochs at most.
+    pub epochs: usize,
+    /// The classifiers' loss target on our datasets.
+    pub until_loss: Option<f32>,
+}
+
 /// How a finding is judged from an experiment suite's accuracies.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Rule {
@@ -158,6 +173,32 @@ impl Study {
             p.scene.clone_from(&scene);
         }
         Ok(self)
+    }
+
+    /// The sizes of a run: the study's, or its `quick` ones, with `reps` repetitions where given.
+    pub fn sizes(&self, quick: bool, reps: Option<usize>) -> Sizes {
+        let f = &self.file;
+        let base = if quick {
+            Sizes {
+                train_steps: Some(f.quick.train_steps),
+                timesteps: f.quick.timesteps,
+                reps: f.quick.reps,
+                epochs: f.quick.epochs,
+                until_loss: f.quick.until_loss.or(f.until_loss),
+            }
+        } else {
+            Sizes {
+                train_steps: None,
+                timesteps: f.timesteps,
+                reps: f.reps,
+                epochs: f.epochs,
+                until_loss: f.until_loss,
+            }
+        };
+        Sizes {
+            reps: reps.unwrap_or(base.reps),
+            ..base
+        }
     }
 
     /// A path of the study file, resolved against its folder.

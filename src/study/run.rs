@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::outputs::Outputs;
-use super::plan::{PairTable, PolicySpec, Study};
+use super::plan::{PairTable, PolicySpec, Sizes, Study};
 use super::summary::{
-    DatasetSummary, ExperimentSummary, PolicySummary, Summary, average_tables, judge_finding,
+    DatasetSummary, ExperimentSummary, PolicySummary, Summary, average_tables, judge_findings,
     threshold_sweep,
 };
 use super::{StudyError, figures, report};
@@ -44,17 +44,6 @@ pub struct StudyOptions {
     pub quick: bool,
     /// A folder of original VoxSim CSV files to import and compare with.
     pub voxsim: Option<PathBuf>,
-}
-
-/// The sizes a run uses.
-#[derive(Debug, Clone, Copy)]
-struct Sizes {
-    train_steps: Option<u64>,
-    timesteps: usize,
-    reps: usize,
-    epochs: usize,
-    /// The classifiers' loss target on our datasets.
-    until_loss: Option<f32>,
 }
 
 /// Runs `study`, reporting stages and their work to `observer` (which can stop it), and
@@ -115,31 +104,6 @@ impl StageTimer {
     }
 }
 
-fn sizes(study: &Study, opts: &StudyOptions) -> Sizes {
-    let f = &study.file;
-    let base = if opts.quick {
-        Sizes {
-            train_steps: Some(f.quick.train_steps),
-            timesteps: f.quick.timesteps,
-            reps: f.quick.reps,
-            epochs: f.quick.epochs,
-            until_loss: f.quick.until_loss.or(f.until_loss),
-        }
-    } else {
-        Sizes {
-            train_steps: None,
-            timesteps: f.timesteps,
-            reps: f.reps,
-            epochs: f.epochs,
-            until_loss: f.until_loss,
-        }
-    };
-    Sizes {
-        reps: opts.reps.unwrap_or(base.reps),
-        ..base
-    }
-}
-
 fn stage(observer: &dyn Observer, name: &str, units: u64) -> Result<(), StudyError> {
     if observer.should_stop() {
         return Err(StudyError::Stopped);
@@ -172,12 +136,15 @@ fn play(
     };
     for p in &study.file.policies {
         let scene = Scene::load(&study.resolve(&p.scene))?;
-        let trained = train(study, p, &scene, opts, sz, dir, recorder, observer)?;
+        let out = dir.join("policies").join(&p.name);
+        let job = (p, &scene, opts.seed, sz);
+        let trained = train_policy(study, job, &out, recorder, observer)?;
         played.training.push((p.name.clone(), trained.curve));
         played.policies.insert(p.name.clone(), trained.summary);
         if p.evaluate {
             let run = (&trained.policy, opts.seed, sz.timesteps);
-            let ds = evaluate(p, &scene, run, dir, recorder, observer)?;
+            let ds = evaluate_policy(p, &scene, run, &out, recorder, observer)?;
+            ds.write(&dir.join("datasets").join(&p.name))?;
             played.datasets.push((p.name.clone(), ds));
         }
     }
@@ -206,14 +173,7 @@ fn judge_datasets(
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
 ) -> Result<Judged, StudyError> {
-    let template = {
-        let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
-        t.reps = sz.reps;
-        t.epochs = sz.epochs;
-        t.threshold = study.file.threshold;
-        t.seed = opts.seed;
-        t
-    };
+    let template = experiment_template(sz, study.file.threshold, opts.seed);
     let mut runs: Vec<(&str, &Dataset, Protocol, Option<f32>, String)> = datasets
         .iter()
         .map(|(n, d)| {
@@ -270,7 +230,7 @@ fn stages(
     dir: &Path,
     (started, timer): (Instant, &StageTimer),
 ) -> Result<Summary, StudyError> {
-    let sz = sizes(study, opts);
+    let sz = study.sizes(opts.quick, opts.reps);
     let suite = Suite::load(&study.resolve(&study.file.suite))?;
     let voxsim = opts.voxsim.as_deref().map(import_voxsim_logs).transpose()?;
     let played = play(study, opts, sz, dir, recorder, observer)?;
@@ -356,32 +316,42 @@ fn import_voxsim_logs(dir: &Path) -> Result<Voxsim, StudyError> {
 }
 
 /// A trained policy: its summary, its training curve, and the policy loaded for acting.
-struct Trained {
-    summary: PolicySummary,
-    curve: Vec<f64>,
-    policy: ScenePolicy,
+pub struct Trained {
+    /// How it does.
+    pub summary: PolicySummary,
+    /// Reward of each training episode.
+    pub curve: Vec<f64>,
+    /// The policy, loaded for acting.
+    pub policy: ScenePolicy,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train(
+/// The template every experiment of a run is made from (the suite fills in the rest).
+pub fn experiment_template(sz: Sizes, threshold: f64, seed: u64) -> ExperimentSpec {
+    let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
+    t.reps = sz.reps;
+    t.epochs = sz.epochs;
+    t.threshold = threshold;
+    t.seed = seed;
+    t
+}
+
+/// Trains policy `p` of `study` on `scene` from `seed` into the folder `out`, then checks
+/// it for the study's `check_episodes` episodes.
+pub fn train_policy(
     study: &Study,
-    p: &PolicySpec,
-    scene: &Scene,
-    opts: &StudyOptions,
-    sz: Sizes,
-    dir: &Path,
+    (p, scene, seed, sz): (&PolicySpec, &Scene, u64, Sizes),
+    out: &Path,
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
 ) -> Result<Trained, StudyError> {
     let plan = TrainPlan::new(scene, &p.preset, Algorithm::Td3, sz.train_steps)?;
     stage(observer, &format!("train {}", p.name), plan.steps)?;
-    let out = dir.join("policies").join(&p.name);
     let hooks = crate::recording::hooks(recorder, Context::Train);
     let job = TrainJob {
         scene,
         plan: &plan,
-        seed: opts.seed,
-        out: &out,
+        seed,
+        out,
         resume: false,
         hooks: &hooks,
     };
@@ -396,11 +366,11 @@ fn train(
         .map(|r| f64::from(*r / REWARD_SCALE))
         .collect();
     let last = &curve[curve.len().saturating_sub(20)..];
-    let policy = ScenePolicy::load(&out, scene)?;
+    let policy = ScenePolicy::load(out, scene)?;
     let run = RunSpec {
         scene,
         theme: &plan.theme,
-        seed: opts.seed,
+        seed,
         hooks: &hooks,
     };
     let episodes = study.file.check_episodes;
@@ -421,12 +391,13 @@ fn train(
     })
 }
 
-/// Lets `policy` (trained for `p`) play `timesteps` attempts with each theme, from `seed`.
-fn evaluate(
+/// Lets `policy` (trained for `p`, kept in `policy_dir`) play `timesteps` attempts with
+/// each theme, from `seed`, giving its dataset.
+pub fn evaluate_policy(
     p: &PolicySpec,
     scene: &Scene,
     (policy, seed, timesteps): (&ScenePolicy, u64, usize),
-    dir: &Path,
+    policy_dir: &Path,
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
 ) -> Result<Dataset, StudyError> {
@@ -435,23 +406,30 @@ fn evaluate(
         &format!("evaluate {}", p.name),
         (timesteps * scene.file.themes.len()) as u64,
     )?;
-    let policy_dir = dir.join("policies").join(&p.name);
     let hooks = crate::recording::hooks(recorder, Context::Eval);
     let job = EvalJob {
         scene,
         policy,
-        policy_dir: &policy_dir,
+        policy_dir,
         objects: &[],
         attempts: timesteps,
         seed,
         hooks: &hooks,
     };
     let ds = crate::agents::stacking::evaluate(job, observer)?;
-    ds.write(&dir.join("datasets").join(&p.name))?;
     if let Some(r) = recorder {
         r.log_dataset(&ds);
     }
     Ok(ds)
+}
+
+/// The dataset's table of first canonical correlations between its objects.
+pub fn cca_of(ds: &Dataset) -> Result<PairTable, StudyError> {
+    let t = crate::analysis::cca::cca_table(ds, 1000, 1)?;
+    Ok(PairTable {
+        objects: t.objects,
+        first: t.first,
+    })
 }
 
 type Novelty = (DatasetSummary, Vec<ExperimentResult>);
@@ -467,11 +445,7 @@ fn novelty(
     let specs = suite.specs(template);
     let epochs: usize = specs.iter().map(|s| s.reps * s.epochs).sum();
     stage(observer, &format!("novelty {name}"), epochs as u64)?;
-    let t = crate::analysis::cca::cca_table(ds, 1000, 1)?;
-    let cca = PairTable {
-        objects: t.objects,
-        first: t.first,
-    };
+    let cca = cca_of(ds)?;
     // the first experiment keeps its embeddings for the scatter figure
     let specs: Vec<ExperimentSpec> = specs
         .into_iter()
@@ -518,30 +492,18 @@ fn novelty(
     Ok((summary, results))
 }
 
-type Findings = (
-    BTreeMap<String, bool>,
-    BTreeMap<String, BTreeMap<String, bool>>,
-);
-
-fn findings(study: &Study, results: &[(String, Vec<ExperimentResult>)]) -> Findings {
-    let mut all = BTreeMap::new();
-    let mut per = BTreeMap::new();
-    for f in &study.file.findings {
-        let each: BTreeMap<String, bool> = results
-            .iter()
-            .map(|(name, rs)| (name.clone(), judge_finding(f, rs)))
-            .collect();
-        let judged: Vec<bool> = study
-            .file
-            .findings_on
-            .iter()
-            .filter_map(|n| each.get(n).copied())
-            .collect();
-        all.insert(
-            f.key.clone(),
-            !judged.is_empty() && judged.iter().all(|&v| v),
-        );
-        per.insert(f.key.clone(), each);
-    }
-    (all, per)
+fn findings(
+    study: &Study,
+    results: &[(String, Vec<ExperimentResult>)],
+) -> super::summary::Findings {
+    let per_dataset: Vec<(String, Vec<ExperimentSummary>)> = results
+        .iter()
+        .map(|(n, rs)| {
+            (
+                n.clone(),
+                rs.iter().map(|r| ExperimentSummary::of(r, None)).collect(),
+            )
+        })
+        .collect();
+    judge_findings(&study.file.findings, &study.file.findings_on, &per_dataset)
 }

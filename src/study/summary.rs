@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::plan::{FindingSpec, PairTable, Rule};
 use crate::analysis::fingerprint::Fingerprint;
@@ -10,7 +10,7 @@ use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::{ExperimentResult, Protocol, Truth};
 
 /// How a trained policy does.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicySummary {
     /// The scene it was trained (and evaluated) on, as the study resolved its path.
     pub scene: String,
@@ -27,7 +27,7 @@ pub struct PolicySummary {
 }
 
 /// One candidate's result in an experiment.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CandidateSummary {
     /// Novel or known.
     pub truth: Truth,
@@ -41,7 +41,7 @@ pub struct CandidateSummary {
 }
 
 /// One experiment's results.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExperimentSummary {
     /// Known classes.
     pub known: Vec<String>,
@@ -115,7 +115,7 @@ impl ExperimentSummary {
 }
 
 /// One dataset's results.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DatasetSummary {
     /// Where the episodes came from (a policy of the study, or VoxSim logs).
     pub source: String,
@@ -167,35 +167,69 @@ pub struct Summary {
     pub fingerprints: BTreeMap<String, Fingerprint>,
 }
 
+/// The accuracies of `object` as a candidate of truth `truth`, with the feature set of
+/// the experiment they come from.
 fn accuracy_of<'a>(
-    results: &'a [ExperimentResult],
+    experiments: &'a [ExperimentSummary],
     object: &'a str,
     truth: Truth,
-) -> impl Iterator<Item = (&'a ExperimentResult, f64)> + 'a {
-    results.iter().filter_map(move |r| {
-        r.candidates
-            .iter()
-            .find(|c| c.object == object && c.truth == truth)
-            .map(|c| (r, c.accuracy))
+) -> impl Iterator<Item = (FeatureSet, f64)> + 'a {
+    experiments.iter().filter_map(move |e| {
+        e.candidates
+            .get(object)
+            .filter(|c| c.truth == truth)
+            .map(|c| (e.features, c.accuracy))
     })
 }
 
-/// Whether `finding` holds on a suite's results (false when the object is in none of them).
-pub fn judge_finding(finding: &FindingSpec, results: &[ExperimentResult]) -> bool {
+/// Each finding overall (true when it holds on every dataset of `findings_on`), and on
+/// each dataset.
+pub type Findings = (
+    BTreeMap<String, bool>,
+    BTreeMap<String, BTreeMap<String, bool>>,
+);
+
+/// Judges `findings` on each dataset's experiment summaries.
+pub fn judge_findings(
+    findings: &[FindingSpec],
+    findings_on: &[String],
+    per_dataset: &[(String, Vec<ExperimentSummary>)],
+) -> Findings {
+    let mut all = BTreeMap::new();
+    let mut per = BTreeMap::new();
+    for f in findings {
+        let each: BTreeMap<String, bool> = per_dataset
+            .iter()
+            .map(|(name, ex)| (name.clone(), judge_summaries(f, ex)))
+            .collect();
+        let judged: Vec<bool> = findings_on
+            .iter()
+            .filter_map(|n| each.get(n).copied())
+            .collect();
+        all.insert(
+            f.key.clone(),
+            !judged.is_empty() && judged.iter().all(|&v| v),
+        );
+        per.insert(f.key.clone(), each);
+    }
+    (all, per)
+}
+
+/// Whether `finding` holds on a suite's experiment summaries (false when the object is in
+/// none of them).
+pub fn judge_summaries(finding: &FindingSpec, experiments: &[ExperimentSummary]) -> bool {
     let o = finding.object.as_str();
+    let all_at_least = |truth, at_least| {
+        let accs: Vec<f64> = accuracy_of(experiments, o, truth).map(|x| x.1).collect();
+        !accs.is_empty() && accs.iter().all(|&a| a >= at_least)
+    };
     match finding.rule {
-        Rule::NovelWhereUnknown { at_least } => {
-            let accs: Vec<f64> = accuracy_of(results, o, Truth::Novel).map(|x| x.1).collect();
-            !accs.is_empty() && accs.iter().all(|&a| a >= at_least)
-        }
-        Rule::KnownEverywhere { at_least } => {
-            let accs: Vec<f64> = accuracy_of(results, o, Truth::Known).map(|x| x.1).collect();
-            !accs.is_empty() && accs.iter().all(|&a| a >= at_least)
-        }
+        Rule::NovelWhereUnknown { at_least } => all_at_least(Truth::Novel, at_least),
+        Rule::KnownEverywhere { at_least } => all_at_least(Truth::Known, at_least),
         Rule::FeaturesHelp { at_least } => {
             let mean_with = |f: FeatureSet| {
-                let v: Vec<f64> = accuracy_of(results, o, Truth::Novel)
-                    .filter(|(r, _)| r.features == f)
+                let v: Vec<f64> = accuracy_of(experiments, o, Truth::Novel)
+                    .filter(|(g, _)| *g == f)
                     .map(|x| x.1)
                     .collect();
                 (!v.is_empty()).then(|| crate::analysis::stats::mean(&v))

@@ -21,6 +21,7 @@ mod novelty_reference;
 mod paper;
 mod recording;
 mod seams;
+mod sweep;
 mod td3;
 mod td3_pendulum;
 mod window;

@@ -1,0 +1,369 @@
+//! Running one unit (`stackplay sweep run DIR --unit K`): it reads only its inputs' output
+//! folders and writes only its own, whole (a hidden folder swapped in at the end), with a
+//! manifest of its files' hashes. A unit whose outputs are complete is skipped; one whose
+//! inputs are missing fails with the list of what it waits for.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use super::SweepError;
+use super::plan::{Plan, Unit, Work};
+use crate::dataset::Dataset;
+use crate::observe::Observer;
+use crate::scene::Scene;
+use crate::study::plan::{PairTable, PolicySpec};
+use crate::study::run::{cca_of, evaluate_policy, experiment_template, train_policy};
+use crate::study::summary::{ExperimentSummary, PolicySummary, threshold_sweep};
+
+/// The manifest every finished unit writes last: its files and their SHA-256.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// The unit.
+    pub unit: String,
+    /// Each output file (relative to the plan folder) and its SHA-256, in hex.
+    pub files: BTreeMap<String, String>,
+    /// Wall seconds the unit took (for the report's costs; not part of any result).
+    pub seconds: f64,
+}
+
+/// What a train unit leaves beside its policy folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainOutput {
+    /// How the policy does.
+    pub summary: PolicySummary,
+    /// Reward of each training episode.
+    pub curve: Vec<f64>,
+}
+
+/// What an eval unit leaves beside its dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvalOutput {
+    /// Episodes per object.
+    pub episodes: BTreeMap<String, usize>,
+    /// The dataset's CCA table.
+    pub cca: PairTable,
+}
+
+/// What a novelty unit leaves.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NoveltyOutput {
+    /// The experiment's summary, as `summary.json` of `stackplay paper` has it.
+    pub summary: ExperimentSummary,
+    /// `[T, mean accuracy]` at each threshold of the study's sweep.
+    pub threshold_sweep: Vec<[f64; 2]>,
+}
+
+/// The folder of unit `id`'s outputs.
+pub fn unit_dir(dir: &Path, id: &str) -> PathBuf {
+    dir.join("units").join(id)
+}
+
+fn manifest_path(dir: &Path, id: &str) -> PathBuf {
+    unit_dir(dir, id).join("manifest.json")
+}
+
+/// The record a failed unit leaves (`DIR/failed/<id>.json`) until it runs again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// The error.
+    pub error: String,
+    /// Where the unit's output went.
+    pub log: String,
+}
+
+/// The failure record of unit `id`.
+pub fn failure_path(dir: &Path, id: &str) -> PathBuf {
+    dir.join("failed").join(format!("{id}.json"))
+}
+
+/// Whether unit `id`'s outputs are complete and match its manifest; the first problem
+/// otherwise.
+pub fn verify(dir: &Path, id: &str) -> Result<Manifest, String> {
+    let path = manifest_path(dir, id);
+    let text = std::fs::read(&path).map_err(|_| "not run".to_owned())?;
+    let m: Manifest = serde_json::from_slice(&text).map_err(|e| format!("manifest: {e}"))?;
+    for (file, want) in &m.files {
+        let bytes = std::fs::read(dir.join(file)).map_err(|e| format!("{file}: {e}"))?;
+        if &sha256_hex(&bytes) != want {
+            return Err(format!("{file} does not match its hash in the manifest"));
+        }
+    }
+    Ok(m)
+}
+
+/// The SHA-256 of `bytes`, in hex.
+pub(crate) fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The files under `root` (recursively), relative to `base`, with their SHA-256.
+fn hash_tree(base: &Path, root: &Path, out: &mut BTreeMap<String, String>) -> std::io::Result<()> {
+    for entry in std::fs::read_dir(root)? {
+        let path = entry?.path();
+        if path.is_dir() {
+            hash_tree(base, &path, out)?;
+        } else {
+            let rel = path.strip_prefix(base).unwrap_or(&path);
+            let bytes = std::fs::read(&path)?;
+            out.insert(rel.to_string_lossy().into_owned(), sha256_hex(&bytes));
+        }
+    }
+    Ok(())
+}
+
+/// What running a unit came to.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ran {
+    /// Its outputs were complete already.
+    Skipped,
+    /// It ran and wrote its outputs.
+    Done,
+}
+
+/// Runs `unit` of `plan` in `dir`, unless its outputs are complete. A failure is recorded
+/// under `DIR/failed/` with `log`, where the unit's output goes, for `sweep status`.
+pub fn run_unit(
+    plan: &Plan,
+    dir: &Path,
+    unit: &Unit,
+    log: &str,
+    observer: &dyn Observer,
+) -> Result<Ran, SweepError> {
+    if verify(dir, &unit.id).is_ok() {
+        return Ok(Ran::Skipped);
+    }
+    // the merge names its missing and corrupt inputs itself
+    let missing: Vec<String> = unit
+        .inputs
+        .iter()
+        .filter(|i| unit.stage != super::plan::Stage::Merge && verify(dir, i).is_err())
+        .cloned()
+        .collect();
+    if !missing.is_empty() {
+        return Err(SweepError::Waiting {
+            unit: unit.id.clone(),
+            missing,
+        });
+    }
+    let failed = failure_path(dir, &unit.id);
+    let _ = std::fs::remove_file(&failed);
+    let result = execute(plan, dir, unit, observer);
+    if let Err(e) = &result {
+        let record = Failure {
+            error: e.to_string(),
+            log: log.to_owned(),
+        };
+        if let Ok(bytes) = serde_json::to_vec_pretty(&record) {
+            // the error itself is what the caller reports; the record only helps `status`
+            let _ = crate::fsutil::write_file_atomic(&failed, &bytes);
+        }
+    }
+    result.map(|()| Ran::Done)
+}
+
+fn execute(
+    plan: &Plan,
+    dir: &Path,
+    unit: &Unit,
+    observer: &dyn Observer,
+) -> Result<(), SweepError> {
+    let started = std::time::Instant::now();
+    if unit.work == Work::Merge {
+        return super::merge::merge(plan, dir, started);
+    }
+    let out = unit_dir(dir, &unit.id);
+    crate::fsutil::write_dir_atomic(&out, |tmp| {
+        match &unit.work {
+            Work::Train { policy, scene } => train(plan, unit, (policy, scene), tmp, observer),
+            Work::Eval {
+                policy,
+                scene,
+                train,
+            } => eval(
+                plan,
+                unit,
+                (policy, scene),
+                &unit_dir(dir, train),
+                tmp,
+                observer,
+            ),
+            Work::Novelty { .. } => novelty(plan, dir, unit, tmp, observer),
+            Work::Merge => Ok(()),
+        }?;
+        write_manifest(tmp, &unit.id, started)
+    })
+}
+
+/// Hashes the unit's files (as they will lie in `dir/units/<id>`) into its manifest.
+fn write_manifest(tmp: &Path, id: &str, started: std::time::Instant) -> Result<(), SweepError> {
+    let mut files = BTreeMap::new();
+    hash_tree(tmp, tmp, &mut files).map_err(|e| SweepError::io(tmp, e))?;
+    let rel = unit_dir(Path::new(""), id);
+    let files = files
+        .into_iter()
+        .map(|(f, h)| (rel.join(f).to_string_lossy().into_owned(), h))
+        .collect();
+    let m = Manifest {
+        unit: id.to_owned(),
+        files,
+        seconds: started.elapsed().as_secs_f64(),
+    };
+    write_json(&tmp.join("manifest.json"), &m)
+}
+
+/// Writes `value` as pretty JSON to `path`, whole.
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), SweepError> {
+    let mut bytes = serde_json::to_vec_pretty(value).map_err(|e| SweepError::Json {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })?;
+    bytes.push(b'\n');
+    crate::fsutil::write_file_atomic(path, &bytes).map_err(|e| SweepError::io(path, e))
+}
+
+/// Writes `value` as RON to `path`, whole. The units' results are RON because RON writes
+/// and reads every f64 exactly (serde_json's default reader may be one ulp off), so the
+/// merge sees the very numbers a unit computed.
+pub(crate) fn write_ron<T: Serialize>(path: &Path, value: &T) -> Result<(), SweepError> {
+    let mut text =
+        ron::ser::to_string_pretty(value, ron::ser::PrettyConfig::default()).map_err(|e| {
+            SweepError::Json {
+                path: path.to_path_buf(),
+                msg: e.to_string(),
+            }
+        })?;
+    text.push('\n');
+    crate::fsutil::write_file_atomic(path, text.as_bytes()).map_err(|e| SweepError::io(path, e))
+}
+
+/// Reads the RON file at `path`.
+pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SweepError> {
+    Ok(crate::error::ConfigError::read_ron(path)?)
+}
+
+/// Reads the JSON file at `path`.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SweepError> {
+    let bytes = std::fs::read(path).map_err(|e| SweepError::io(path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| SweepError::Json {
+        path: path.to_path_buf(),
+        msg: e.to_string(),
+    })
+}
+
+/// The study's policy `name`.
+fn policy_spec(plan: &Plan, name: &str) -> Result<(crate::study::Study, PolicySpec), SweepError> {
+    let study = crate::study::Study::load(&plan.study)?;
+    let spec = study
+        .file
+        .policies
+        .iter()
+        .find(|p| p.name == name)
+        .cloned()
+        .ok_or_else(|| SweepError::Plan(format!("the study has no policy {name:?}")))?;
+    Ok((study, spec))
+}
+
+fn train(
+    plan: &Plan,
+    unit: &Unit,
+    (policy, scene): (&str, &Path),
+    tmp: &Path,
+    observer: &dyn Observer,
+) -> Result<(), SweepError> {
+    let (study, p) = policy_spec(plan, policy)?;
+    let scene = Scene::load(scene)?;
+    let job = (&p, &scene, unit.seed, plan.sizes);
+    let trained = train_policy(&study, job, &tmp.join("policy"), None, observer)?;
+    let out = TrainOutput {
+        summary: trained.summary,
+        curve: trained.curve,
+    };
+    write_ron(&tmp.join("policy.ron"), &out)
+}
+
+fn eval(
+    plan: &Plan,
+    unit: &Unit,
+    (policy, scene): (&str, &Path),
+    train_dir: &Path,
+    tmp: &Path,
+    observer: &dyn Observer,
+) -> Result<(), SweepError> {
+    let (_, p) = policy_spec(plan, policy)?;
+    let scene = Scene::load(scene)?;
+    let policy_dir = train_dir.join("policy");
+    let loaded = crate::agents::stacking::ScenePolicy::load(&policy_dir, &scene)
+        .map_err(crate::study::StudyError::from)?;
+    let run = (&loaded, unit.seed, plan.sizes.timesteps);
+    let ds = evaluate_policy(&p, &scene, run, &policy_dir, None, observer)?;
+    ds.write(&tmp.join("dataset"))
+        .map_err(crate::study::StudyError::from)?;
+    let out = EvalOutput {
+        episodes: ds
+            .objects
+            .iter()
+            .map(|o| (o.name.clone(), o.episode_count()))
+            .collect(),
+        cca: cca_of(&ds)?,
+    };
+    write_ron(&tmp.join("eval.ron"), &out)
+}
+
+fn novelty(
+    plan: &Plan,
+    dir: &Path,
+    unit: &Unit,
+    tmp: &Path,
+    observer: &dyn Observer,
+) -> Result<(), SweepError> {
+    let Work::Novelty {
+        experiment,
+        eval,
+        threshold,
+        protocol,
+        reps,
+    } = &unit.work
+    else {
+        return Err(SweepError::Plan(format!(
+            "{} is not a novelty unit",
+            unit.id
+        )));
+    };
+    let study = crate::study::Study::load(&plan.study)?;
+    let suite = crate::novelty::suite::Suite::load(&study.resolve(&study.file.suite))?;
+    let ds = Dataset::load(&unit_dir(dir, eval).join("dataset"))
+        .map_err(crate::study::StudyError::from)?;
+    let sizes = crate::study::plan::Sizes {
+        reps: *reps,
+        ..plan.sizes
+    };
+    let template = crate::novelty::experiment::ExperimentSpec {
+        protocol: *protocol,
+        until_loss: sizes.until_loss,
+        ..experiment_template(sizes, *threshold, unit.seed)
+    };
+    let spec = suite
+        .specs(&template)
+        .into_iter()
+        .find(|s| &s.name == experiment)
+        .ok_or_else(|| SweepError::Plan(format!("the suite has no experiment {experiment:?}")))?;
+    let r = spec
+        .validate()
+        .and_then(|()| crate::novelty::experiment::run_experiment(&ds, &spec, observer))
+        .map_err(|e| crate::study::StudyError::Experiment {
+            dataset: eval.clone(),
+            experiment: experiment.clone(),
+            source: Box::new(e),
+        })?;
+    let out = NoveltyOutput {
+        summary: ExperimentSummary::of(&r, suite.entry(&r.name)),
+        threshold_sweep: threshold_sweep(&r, &study.file.sweep),
+    };
+    write_ron(&tmp.join("experiment.ron"), &out)
+}
