@@ -7,7 +7,7 @@ use std::path::Path;
 use plotters::prelude::*;
 
 use super::SweepError;
-use super::merge::SweepSummary;
+use super::summary::SweepSummary;
 use crate::study::figures::{Area, Drawn, Figure, colour, legend, render_svg};
 
 /// One line of a figure: its label and `(x, mean, lo, hi)` points.

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
 use super::SweepError;
+use super::outputs::verify;
 use super::plan::{Plan, Stage, Unit};
-use super::unit::verify;
 use crate::observe::{Observer, Report};
 
 /// How to run a plan locally.

@@ -2,16 +2,19 @@
 //! thresholds, protocols, repetitions), planned as independent work units
 //! (`plan`), each a command that writes its outputs whole (`unit`), run in one process, on
 //! this machine's cores (`local`) or as Slurm job arrays (`slurm`), watched (`status`) and
-//! merged into the same bytes however they ran (`merge`, `report`, `figures`).
+//! merged into the same bytes however they ran (`outputs`, `merge`, `summary`, `report`,
+//! `figures`).
 
 pub mod figures;
 pub mod file;
 pub mod local;
 pub mod merge;
+pub mod outputs;
 pub mod plan;
 pub mod report;
 pub mod slurm;
 pub mod status;
+pub mod summary;
 pub mod unit;
 
 pub use file::Sweep;

@@ -147,7 +147,7 @@ pub struct Plan {
 /// training timestep, per evaluation attempt, per classifier epoch of one repetition.
 const COST_PER_TRAIN_STEP: f64 = 0.0045;
 const COST_PER_ATTEMPT: f64 = 0.0005;
-const COST_PER_EPOCH: f64 = 0.008;
+const COST_PER_EPOCH: f64 = 0.012;
 
 /// The values a point takes besides the seed: the scene (`None`: the study's), T,
 /// protocol and repetitions, each with the label it has in the plan's `factors`.

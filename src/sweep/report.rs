@@ -5,8 +5,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::merge::{GroupResult, Spread, SweepSummary};
 use super::plan::Stage;
+use super::summary::{GroupResult, Spread, SweepSummary};
 use crate::study::figures::Figure;
 
 /// The report as Markdown, with links to `figures` and the units' summed wall times.

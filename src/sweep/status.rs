@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
+use super::outputs::{Failure, failure_path, read_json, verify};
 use super::plan::{Plan, Stage, Unit};
-use super::unit::{Failure, failure_path, read_json, verify};
 
 /// Where one unit stands.
 #[derive(Debug, Clone, PartialEq)]
