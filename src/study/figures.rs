@@ -3,63 +3,20 @@
 //! without the VoxML features (Figure 6), dev-test confusion matrices (Figure 7), the
 //! embedding scatter and accuracy against the threshold.
 
-use std::error::Error;
 use std::path::Path;
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::StudyError;
 use super::outputs::Outputs;
 use super::plan::PairTable;
+pub use super::svg::Figure;
+use super::svg::{Area, Drawn, colour, legend, render_svg};
 use crate::analysis::stats::{RUNNING_MEAN, running_mean};
 use crate::dataset::Dataset;
 use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::ExperimentResult;
 use crate::sim::behaviour::episode_rewards;
-
-/// One figure of the report.
-#[derive(Debug, Clone)]
-pub struct Figure {
-    /// Its path relative to the report.
-    pub file: String,
-    /// What it shows.
-    pub caption: String,
-}
-
-pub(crate) type Drawn = Result<(), Box<dyn Error>>;
-pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
-
-const PALETTE: [RGBColor; 8] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(127, 127, 127),
-];
-
-pub(crate) fn colour(i: usize) -> RGBColor {
-    PALETTE[i % PALETTE.len()]
-}
-
-/// A figure of `size` drawn by `draw` on a white page, as SVG text.
-pub(crate) fn render_svg(
-    size: (u32, u32),
-    draw: &dyn Fn(&Area) -> Drawn,
-) -> Result<String, String> {
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        root.fill(&WHITE)
-            .map_err(|e| e.to_string())
-            .and_then(|()| draw(&root).map_err(|e| e.to_string()))
-            .and_then(|()| root.present().map_err(|e| e.to_string()))?;
-    }
-    Ok(svg)
-}
 
 /// The figures drawn so far, and the folder they go to.
 struct Sheet<'a> {
@@ -259,20 +216,6 @@ fn curves(a: &Area, title: &str, named: &[(String, Vec<f64>)], xdesc: &str) -> D
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
     legend(&mut chart, SeriesLabelPosition::LowerRight)
-}
-
-/// The chart's legend in a framed box at `at`.
-pub(crate) fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
-    chart: &mut ChartContext<'a, SVGBackend<'b>, CT>,
-    at: SeriesLabelPosition,
-) -> Drawn {
-    chart
-        .configure_series_labels()
-        .position(at)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
-    Ok(())
 }
 
 fn training(a: &Area, t: &[(String, Vec<f64>)]) -> Drawn {

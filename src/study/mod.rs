@@ -9,6 +9,7 @@ pub mod plan;
 pub mod report;
 pub mod run;
 pub mod summary;
+pub mod svg;
 
 pub use plan::{DEFAULT_STUDY, Study};
 pub use run::{StudyOptions, run_study};

@@ -8,7 +8,7 @@ use plotters::prelude::*;
 
 use super::SweepError;
 use super::summary::SweepSummary;
-use crate::study::figures::{Area, Drawn, Figure, colour, legend, render_svg};
+use crate::study::svg::{Area, Drawn, Figure, colour, legend, render_svg};
 
 /// One line of a figure: its label and `(x, mean, lo, hi)` points.
 type Line = (String, Vec<(f64, f64, f64, f64)>);

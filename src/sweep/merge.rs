@@ -43,9 +43,8 @@ fn check_complete(plan: &Plan, dir: &Path) -> Result<Vec<(Stage, Manifest)>, Swe
     }
 }
 
-/// The merged summary of a complete plan.
-pub fn summarize(plan: &Plan, dir: &Path) -> Result<SweepSummary, SweepError> {
-    check_complete(plan, dir)?;
+/// The merged summary of a plan whose units `check_complete` has verified.
+fn summarize(plan: &Plan, dir: &Path) -> Result<SweepSummary, SweepError> {
     let points: Vec<PointResult> = plan
         .points
         .iter()

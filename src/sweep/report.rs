@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use super::plan::Stage;
 use super::summary::{GroupResult, Spread, SweepSummary};
-use crate::study::figures::Figure;
+use crate::study::svg::Figure;
 
 /// The report as Markdown, with links to `figures` and the units' summed wall times.
 pub fn markdown(

@@ -76,30 +76,30 @@ fn execute(
     observer: &dyn Observer,
 ) -> Result<(), SweepError> {
     let started = std::time::Instant::now();
-    if unit.work == Work::Merge {
-        return super::merge::merge(plan, dir, started);
-    }
     let out = unit_dir(dir, &unit.id);
-    crate::fsutil::write_dir_atomic(&out, |tmp| {
-        match &unit.work {
-            Work::Train { policy, scene } => train(plan, unit, (policy, scene), tmp, observer),
-            Work::Eval {
-                policy,
-                scene,
-                train,
-            } => eval(
-                plan,
-                unit,
-                (policy, scene),
-                &unit_dir(dir, train),
-                tmp,
-                observer,
-            ),
-            Work::Novelty { .. } => novelty(plan, dir, unit, tmp, observer),
-            Work::Merge => Ok(()),
-        }?;
-        write_manifest(tmp, &unit.id, started)
-    })
+    // a unit's folder is filled under a hidden name, its manifest last, then swapped in
+    let filled = |fill: &dyn Fn(&Path) -> Result<(), SweepError>| {
+        crate::fsutil::write_dir_atomic(&out, |tmp| {
+            fill(tmp)?;
+            write_manifest(tmp, &unit.id, started)
+        })
+    };
+    match &unit.work {
+        Work::Train { policy, scene } => {
+            filled(&|tmp| train(plan, unit, (policy, scene), tmp, observer))
+        }
+        Work::Eval {
+            policy,
+            scene,
+            train,
+        } => {
+            let train_dir = unit_dir(dir, train);
+            filled(&|tmp| eval(plan, unit, (policy, scene), &train_dir, tmp, observer))
+        }
+        Work::Novelty { .. } => filled(&|tmp| novelty(plan, dir, unit, tmp, observer)),
+        // the merge writes into the plan folder itself, each file whole
+        Work::Merge => super::merge::merge(plan, dir, started),
+    }
 }
 
 /// Hashes the unit's files (as they will lie in `dir/units/<id>`) into its manifest.
