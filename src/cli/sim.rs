@@ -160,12 +160,12 @@ pub fn objects(args: ObjectsArgs) -> Result<()> {
             roles.push("theme");
         }
         println!(
-            "  {:<12} id {:<3} {:<18} rotat_sym {:<10} {:?}  {}",
+            "  {:<12} id {:<3} {:<18} rotat_sym {:<10} {:<40} {}",
             o.pred,
             o.type_id,
             o.head,
             format!("{:?}", o.rotat_sym),
-            o.shape,
+            o.shape.to_string(),
             roles.join(", ")
         );
     }

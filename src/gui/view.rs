@@ -30,7 +30,7 @@ pub fn mesh_of(shape: &Shape) -> Mesh {
             Capsule3d::new(diameter / 2.0, length - diameter).into()
         }
         Shape::Cone { diameter, height } => Cone::new(diameter / 2.0, *height).into(),
-        Shape::ConvexHull { .. } => {
+        Shape::ConvexHull { .. } | Shape::Ellipsoid { .. } | Shape::Mesh { .. } => {
             let (vertices, triangles) = crate::sim::geometry::trimesh(shape);
             let mut mesh = Mesh::new(
                 bevy::mesh::PrimitiveTopology::TriangleList,

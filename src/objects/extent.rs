@@ -28,11 +28,20 @@ pub fn support(shape: &Shape, rot: Quat, dir: Vec3) -> f32 {
             let base = -0.5 * height * local.y + 0.5 * diameter * radial;
             apex.max(base)
         }
-        Shape::ConvexHull { points } => points
-            .iter()
-            .map(|p| Vec3::from_array(*p).dot(local))
-            .fold(f32::NEG_INFINITY, f32::max),
+        Shape::ConvexHull { points } => furthest(points, local),
+        Shape::Ellipsoid { size, taper } => {
+            furthest(&super::mesh::ellipsoid_points(*size, *taper), local)
+        }
+        Shape::Mesh { data, .. } => furthest(&data.vertices, local),
     }
+}
+
+/// The largest projection of `points` on `dir`.
+fn furthest(points: &[[f32; 3]], dir: Vec3) -> f32 {
+    points
+        .iter()
+        .map(|p| Vec3::from_array(*p).dot(dir))
+        .fold(f32::NEG_INFINITY, f32::max)
 }
 
 /// World-aligned bounding box (min, max corners) of `shape` rotated by `rot`, relative to its origin.

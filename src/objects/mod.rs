@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ConfigError, check_positive};
 
 pub mod extent;
+pub mod mesh;
+
+pub use mesh::{Decomposition, MeshData};
 
 /// A body axis, as VoxML names the axes of rotational symmetry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,6 +62,58 @@ pub enum Shape {
     Cone { diameter: f32, height: f32 },
     /// The convex hull of these points (object frame, metres).
     ConvexHull { points: Vec<[f32; 3]> },
+    /// An ellipsoid of full extents `size`; `taper` in [0, 1) narrows its upper half
+    /// (an egg). Physics and drawing use the hull of points on its surface.
+    Ellipsoid {
+        size: [f32; 3],
+        #[serde(default)]
+        taper: f32,
+    },
+    /// A triangle mesh from the OBJ file `file` (beside the object file), scaled by
+    /// `scale`; physics uses its convex parts (VHACD, with `decomposition`'s parameters),
+    /// the window and recordings draw the mesh itself.
+    Mesh {
+        file: String,
+        #[serde(default = "unit_scale")]
+        scale: f32,
+        #[serde(default)]
+        decomposition: Decomposition,
+        /// Read from `file` when the object file is loaded.
+        #[serde(skip)]
+        data: MeshData,
+    },
+}
+
+fn unit_scale() -> f32 {
+    1.0
+}
+
+impl std::fmt::Display for Shape {
+    /// A one-line description in metres (a mesh by its file and parts, not its triangles).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Shape::Cuboid { size: [x, y, z] } => write!(f, "box {x} x {y} x {z}"),
+            Shape::Ball { diameter } => write!(f, "ball {diameter} across"),
+            Shape::Cylinder { diameter, height } => {
+                write!(f, "cylinder {diameter} across, {height} tall")
+            }
+            Shape::Capsule { diameter, length } => {
+                write!(f, "capsule {diameter} across, {length} long")
+            }
+            Shape::Cone { diameter, height } => write!(f, "cone {diameter} across, {height} tall"),
+            Shape::ConvexHull { points } => write!(f, "hull of {} points", points.len()),
+            Shape::Ellipsoid {
+                size: [x, y, z],
+                taper,
+            } => write!(f, "ellipsoid {x} x {y} x {z}, taper {taper}"),
+            Shape::Mesh { file, data, .. } => write!(
+                f,
+                "mesh {file}: {} triangles, {} convex parts",
+                data.triangles.len(),
+                data.parts.len()
+            ),
+        }
+    }
 }
 
 /// Physics material of an object.
@@ -144,6 +199,33 @@ impl ObjectDef {
                     ));
                 }
             }
+            Shape::Ellipsoid { size, taper } => {
+                for (axis, v) in ["x", "y", "z"].iter().zip(size) {
+                    pos(&format!("size.{axis}"), *v)?;
+                }
+                if !(0.0..1.0).contains(taper) {
+                    return Err(ConfigError::invalid(
+                        path,
+                        "shape.taper",
+                        format!("must lie in [0, 1), got {taper}"),
+                    ));
+                }
+            }
+            Shape::Mesh {
+                scale,
+                decomposition,
+                ..
+            } => {
+                pos("scale", *scale)?;
+                pos("decomposition.concavity", decomposition.concavity)?;
+                if decomposition.resolution < 8 || decomposition.max_parts == 0 {
+                    return Err(ConfigError::invalid(
+                        path,
+                        "shape.decomposition",
+                        "needs a resolution of at least 8 and at least one part",
+                    ));
+                }
+            }
         }
         check_positive(path, "material.density", self.material.density)?;
         let m = &self.material;
@@ -177,7 +259,7 @@ impl ObjectDef {
         (hi.x - lo.x) * (hi.z - lo.z)
     }
 
-    /// Volume in m^3, for reports and checks (a convex hull's is its bounding box's, an upper bound).
+    /// Volume in m^3, for reports and checks (a hull's, an ellipsoid's or a mesh's is its bounding box's, an upper bound).
     pub fn volume(&self) -> f32 {
         use std::f32::consts::PI;
         match &self.shape {
@@ -189,7 +271,7 @@ impl ObjectDef {
                 PI * r * r * (length - diameter) + 4.0 / 3.0 * PI * r.powi(3)
             }
             Shape::Cone { diameter, height } => PI / 12.0 * diameter.powi(2) * height,
-            Shape::ConvexHull { .. } => {
+            Shape::ConvexHull { .. } | Shape::Ellipsoid { .. } | Shape::Mesh { .. } => {
                 let (lo, hi) = extent::local_aabb(&self.shape);
                 let d = hi - lo;
                 d.x * d.y * d.z
@@ -200,8 +282,17 @@ impl ObjectDef {
 
 /// Reads and validates one object file.
 pub fn load_object(path: &Path) -> Result<ObjectDef, ConfigError> {
-    let def: ObjectDef = ConfigError::read_ron(path)?;
+    let mut def: ObjectDef = ConfigError::read_ron(path)?;
     def.validate(path)?;
+    if let Shape::Mesh {
+        file,
+        scale,
+        decomposition,
+        data,
+    } = &mut def.shape
+    {
+        *data = mesh::load_mesh(path, file, *scale, decomposition)?;
+    }
     Ok(def)
 }
 

@@ -66,7 +66,11 @@ fn log_shape(rec: &RecordingStream, path: &str, def: &ObjectDef) {
                     .with_fill_mode(rerun::FillMode::Solid),
             )
         }
-        Shape::Cylinder { .. } | Shape::Cone { .. } | Shape::ConvexHull { .. } => {
+        Shape::Cylinder { .. }
+        | Shape::Cone { .. }
+        | Shape::ConvexHull { .. }
+        | Shape::Ellipsoid { .. }
+        | Shape::Mesh { .. } => {
             let (vertices, triangles) = crate::sim::geometry::trimesh(&def.shape);
             rec.log(
                 path,

@@ -230,7 +230,11 @@ pub(super) fn judge_attempt(
         return;
     }
     let flight = cycle.flight;
-    let stacked = on_dest && !on_ground && !lost && transform.translation.y > dest_top(s);
+    // The middle of the theme's box, not its origin, must be above the top: a mesh's
+    // origin may lie anywhere (for the centred shapes the two are the same number).
+    let (lo, hi) = geometry::aabb(&s.theme.shape, transform.rotation);
+    let middle = transform.translation.y + 0.5 * (lo.y + hi.y);
+    let stacked = on_dest && !on_ground && !lost && middle > dest_top(s);
     let outcome = if stacked {
         Outcome::Stacked
     } else if flight.touched_dest {

@@ -81,9 +81,14 @@ pub fn jitter_direction_with(
 }
 
 /// A triangle mesh of the shape's collider (object frame, metres): vertices and
-/// counter-clockwise triangles, for drawing any shape the same way physics sees it.
+/// counter-clockwise triangles, for drawing any shape the same way physics sees it (a
+/// mesh as its own triangles, which its convex parts approximate).
 pub fn trimesh(shape: &Shape) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     const SUBDIV: u32 = 32;
+    if let Shape::Mesh { data, .. } = shape {
+        // A mesh is drawn as itself; physics sees its convex parts.
+        return (data.vertices.clone(), data.triangles.clone());
+    }
     let collider = super::collider(shape);
     let raw = &collider.raw;
     let (vertices, triangles) = if let Some(s) = raw.as_cuboid() {

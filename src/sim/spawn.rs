@@ -13,16 +13,33 @@ pub fn collider(shape: &Shape) -> Collider {
             Collider::capsule_y((length - diameter) / 2.0, diameter / 2.0)
         }
         Shape::Cone { diameter, height } => Collider::cone(height / 2.0, diameter / 2.0),
-        Shape::ConvexHull { points } => {
-            let pts: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
-            // Validation guarantees >= 4 finite points; a degenerate (flat) hull falls back to its box.
-            Collider::convex_hull(&pts).unwrap_or_else(|| {
-                let (lo, hi) = geometry::local_aabb(shape);
-                let h = (hi - lo).max(Vec3::splat(1e-4)) / 2.0;
-                Collider::cuboid(h.x, h.y, h.z)
-            })
+        Shape::ConvexHull { points } => hull(points),
+        Shape::Ellipsoid { size, taper } => {
+            hull(&crate::objects::mesh::ellipsoid_points(*size, *taper))
         }
+        Shape::Mesh { data, .. } => Collider::compound(
+            data.parts
+                .iter()
+                .map(|part| (Vec3::ZERO, Quat::IDENTITY, hull(part)))
+                .collect(),
+        ),
     }
+}
+
+/// The convex hull of `points`; a degenerate (flat) hull falls back to the points' box
+/// (validation and mesh loading guarantee at least 4 finite points).
+fn hull(points: &[[f32; 3]]) -> Collider {
+    let pts: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
+    Collider::convex_hull(&pts).unwrap_or_else(|| {
+        let lo = pts.iter().copied().fold(Vec3::MAX, Vec3::min);
+        let hi = pts.iter().copied().fold(Vec3::MIN, Vec3::max);
+        let h = (hi - lo).max(Vec3::splat(1e-4)) / 2.0;
+        Collider::compound(vec![(
+            (lo + hi) / 2.0,
+            Quat::IDENTITY,
+            Collider::cuboid(h.x, h.y, h.z),
+        )])
+    })
 }
 
 pub(super) fn material_bundle(

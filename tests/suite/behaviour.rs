@@ -57,3 +57,24 @@ fn stackability_follows_the_papers_order() {
     assert!(cylinder.stacked_fraction > capsule.stacked_fraction);
     assert!(capsule.stacked_fraction > sphere.stacked_fraction);
 }
+
+#[test]
+fn the_later_babyvw_objects_stand_topple_or_roll_as_their_shapes_do() {
+    let scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))
+        .expect("scene");
+    // Flat-bottomed, put down centred: they stand at once.
+    for name in ["rect_prism", "cone", "pyramid"] {
+        let s = summary(&scene, name);
+        assert!(s.first_attempt_fraction >= 0.95, "{s:?}");
+    }
+    // An egg on its end topples, then stays on its side on the cube's top.
+    let egg = summary(&scene, "egg");
+    assert!(egg.first_attempt_fraction <= 0.05, "{egg:?}");
+    assert!(egg.stacked_fraction >= 0.9, "{egg:?}");
+    // The bent banana does not always stay first time, but does in most episodes.
+    let banana = summary(&scene, "banana");
+    assert!(
+        (0.3..0.95).contains(&banana.first_attempt_fraction),
+        "{banana:?}"
+    );
+}

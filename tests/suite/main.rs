@@ -18,6 +18,7 @@ mod fidelity;
 mod headless;
 mod learn;
 mod novelty_reference;
+mod objects;
 mod paper;
 mod recording;
 mod seams;

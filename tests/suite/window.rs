@@ -22,7 +22,7 @@ fn marker_scene(dir: &Path) -> PathBuf {
     let cube = std::fs::read_to_string(root.join("assets/objects/cube.ron")).expect("cube");
     let marker = cube
         .replace("pred: \"cube\"", "pred: \"marker\"")
-        .replace("type_id: 0", "type_id: 9")
+        .replace("type_id: 0", "type_id: 99")
         .replace("colour: (0.85, 0.35, 0.25)", "colour: (1.0, 0.0, 1.0)");
     assert!(
         marker.contains("(1.0, 0.0, 1.0)"),

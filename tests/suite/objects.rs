@@ -1,0 +1,163 @@
+//! Objects beyond the paper's five: shapes built from data (an egg, a mesh split into
+//! convex parts), each usable by every command with no code of its own.
+
+use std::path::{Path, PathBuf};
+
+use stackplay::objects::{ObjectLibrary, Shape, load_object};
+use stackplay::sim::geometry::local_aabb;
+
+use crate::common::{ok, s, stackplay, tmp_dir};
+
+/// A U-shaped block (3 x 2 units, a 1 x 1 notch from the top), `depth` units deep: a
+/// closed, concave mesh whose triangles turn counter-clockwise seen from outside.
+fn u_block_obj(depth: f32) -> String {
+    let outline = [
+        (0.0, 0.0),
+        (3.0, 0.0),
+        (3.0, 2.0),
+        (2.0, 2.0),
+        (2.0, 1.0),
+        (1.0, 1.0),
+        (1.0, 2.0),
+        (0.0, 2.0),
+    ];
+    let mut obj = String::new();
+    for z in [0.0, depth] {
+        for (x, y) in outline {
+            obj += &format!("v {x} {y} {z}\n");
+        }
+    }
+    // The outline as six counter-clockwise triangles (1-based vertices of the back face).
+    let face = [
+        [1, 6, 7],
+        [1, 7, 8],
+        [1, 2, 5],
+        [1, 5, 6],
+        [2, 3, 4],
+        [2, 4, 5],
+    ];
+    for [a, b, c] in face {
+        obj += &format!("f {} {} {}\n", a + 8, b + 8, c + 8);
+        obj += &format!("f {a} {c} {b}\n");
+    }
+    for i in 0..8 {
+        let (a, b) = (i + 1, (i + 1) % 8 + 1);
+        obj += &format!("f {a} {b} {}\nf {a} {} {}\n", b + 8, b + 8, a + 8);
+    }
+    obj
+}
+
+/// A folder with the shipped cube, a U block from `u.obj` (2 cm units), and a copy of the
+/// paper's scene that uses them.
+fn u_block_world(dir: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).expect("objects dir");
+    std::fs::copy(
+        root.join("assets/objects/cube.ron"),
+        objects.join("cube.ron"),
+    )
+    .expect("cube");
+    std::fs::write(objects.join("u.obj"), u_block_obj(1.0)).expect("mesh");
+    std::fs::write(
+        objects.join("u_block.ron"),
+        r#"Object(pred: "u_block", type_id: 42, head: "rectangular_prism", rotat_sym: [],
+    concavity: Concave, embodiment: (movable: true),
+    shape: Mesh(file: "u.obj", scale: 0.02, decomposition: (resolution: 48, concavity: 0.005, max_parts: 8)),
+    material: (density: 2.0, friction: 0.5, restitution: 0.0))"#,
+    )
+    .expect("object");
+    let scene = std::fs::read_to_string(root.join("scenes/paper.ron"))
+        .expect("scene")
+        .replace(
+            "objects_dir: \"../assets/objects\"",
+            "objects_dir: \"objects\"",
+        )
+        .replace(
+            "themes: [\"cube\", \"sphere\", \"cylinder\", \"capsule\", \"small_cube\"]",
+            "themes: [\"cube\", \"u_block\"]",
+        );
+    assert!(
+        scene.contains("\"u_block\"]"),
+        "the paper scene's themes line moved"
+    );
+    let path = dir.join("u.ron");
+    std::fs::write(&path, scene).expect("scene");
+    path
+}
+
+#[test]
+fn a_concave_mesh_written_beside_its_object_file_is_split_and_stacked() {
+    let d = tmp_dir("mesh");
+    let scene = u_block_world(&d);
+    let def = load_object(&d.join("objects/u_block.ron")).expect("mesh object");
+    let Shape::Mesh { data, .. } = &def.shape else {
+        panic!("not a mesh: {:?}", def.shape);
+    };
+    assert_eq!((data.vertices.len(), data.triangles.len()), (16, 28));
+    // The notch makes the block concave: one convex hull would fill it in.
+    assert!(data.parts.len() >= 2, "{} parts", data.parts.len());
+    // Extents are the mesh's, scaled: 6 x 4 x 2 cm, from the origin.
+    let (lo, hi) = local_aabb(&def.shape);
+    assert!(lo.abs().max_element() < 1e-6, "{lo}");
+    assert!(
+        (hi - bevy::math::Vec3::new(0.06, 0.04, 0.02))
+            .abs()
+            .max_element()
+            < 1e-6
+    );
+    let out = ok(&[
+        "run",
+        "--scene",
+        s(&scene),
+        "--object",
+        "u_block",
+        "--episodes",
+        "20",
+        "--seed",
+        "7",
+        "--json",
+        "--quiet",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out).expect("json");
+    assert_eq!(v["episodes"], 20);
+    // Put down centred on its flat bottom it stands, as a box would.
+    assert!(
+        v["first_attempt_fraction"].as_f64().expect("fraction") >= 0.9,
+        "{v}"
+    );
+}
+
+#[test]
+fn a_missing_mesh_file_is_one_line_naming_it() {
+    let d = tmp_dir("nomesh");
+    let scene = u_block_world(&d);
+    std::fs::remove_file(d.join("objects/u.obj")).expect("remove");
+    let o = stackplay(&["objects", "--scene", s(&scene)]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("u_block.ron") && err.contains("u.obj") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+}
+
+#[test]
+fn the_shipped_later_objects_load_with_their_babyvw_type_ids() {
+    let lib =
+        ObjectLibrary::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/objects"))
+            .expect("objects");
+    for (name, id) in [
+        ("egg", 5),
+        ("rect_prism", 6),
+        ("cone", 7),
+        ("pyramid", 8),
+        ("banana", 9),
+    ] {
+        assert_eq!(lib.get(name).expect(name).type_id, id, "{name}");
+    }
+    let Shape::Mesh { data, .. } = &lib.get("banana").expect("banana").shape else {
+        panic!("the banana is a mesh");
+    };
+    assert!(data.parts.len() >= 3, "a bent banana needs several parts");
+}
