@@ -40,6 +40,34 @@ pub struct StackingInfo {
     pub tremor: f32,
     /// The scene's noise models during training (observation noise reaches the policy).
     pub noise: crate::scene::Noise,
+    /// The observation's components, in order: a policy acts, or is fine-tuned, only where
+    /// they are the same (policies written before this field had the paper's layout).
+    #[serde(default = "paper_observation")]
+    pub observation: Vec<String>,
+    /// The policy this one was fine-tuned from (`train --init-from`), if any.
+    #[serde(default)]
+    pub parent: Option<ParentPolicy>,
+}
+
+fn paper_observation() -> Vec<String> {
+    crate::sim::OBSERVATION_LAYOUT
+        .iter()
+        .map(|c| (*c).to_owned())
+        .collect()
+}
+
+/// The policy a fine-tuned one started from: where it was and what it had learned.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParentPolicy {
+    /// Its directory, as given.
+    pub dir: String,
+    /// The scene, preset and object it was trained on.
+    pub scene_name: String,
+    pub preset: String,
+    pub theme: String,
+    /// Its timesteps.
+    pub steps: u64,
 }
 
 /// Provenance of a policy: set for the stacking world; absent for other environments
@@ -347,6 +375,40 @@ pub fn load_policy(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<LoadedP
     let (adims, _) = net_dims(&meta);
     let actor = store.net("actor", &adims, true)?;
     Ok(LoadedPolicy { meta, actor })
+}
+
+/// Replaces `trainer`'s networks (actor, critics and their targets) by those of the policy
+/// in `dir` (`train --init-from`, BabyVW's load-one-save-another); its optimiser state,
+/// replay buffer and random streams stay the fresh run's. The policy's sizes, hidden layers
+/// and critic count must be the run's. Returns the parent's metadata.
+pub fn init_networks(dir: &Path, trainer: &mut Trainer) -> Result<PolicyMeta, AgentError> {
+    let meta = read_meta(dir)?;
+    let agent = trainer.agent_mut();
+    check_dims(dir, &meta, agent.obs_dim, agent.act_dim)?;
+    let (ours, theirs) = (&agent.config, &meta.config);
+    if ours.hidden != theirs.hidden || ours.n_critics != theirs.n_critics {
+        return Err(AgentError::Config(format!(
+            "{}: its networks (hidden {:?}, {} critics) are not this run's (hidden {:?}, {} critics)",
+            dir.display(),
+            theirs.hidden,
+            theirs.n_critics,
+            ours.hidden,
+            ours.n_critics
+        )));
+    }
+    let store = Store::open(dir.join(WEIGHTS_FILE))?;
+    let (adims, cdims) = net_dims(&meta);
+    agent.actor = store.net("actor", &adims, true)?;
+    agent.actor_target = store.net("actor_target", &adims, true)?;
+    let critics = agent
+        .critics
+        .iter_mut()
+        .zip(agent.critic_targets.iter_mut());
+    for (k, (critic, target)) in critics.enumerate() {
+        *critic = store.net(&format!("critic{k}"), &cdims, false)?;
+        *target = store.net(&format!("critic_target{k}"), &cdims, false)?;
+    }
+    Ok(meta)
 }
 
 /// Loads a whole run from `dir` to continue it (`--resume`): networks, targets, Adam state,

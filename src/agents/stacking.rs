@@ -5,7 +5,7 @@ use std::path::Path;
 
 use crate::agents::environment::{Environment, Transition, check_action};
 use crate::agents::error::AgentError;
-use crate::agents::policy::{PolicyMeta, load_trainer, save_trainer};
+use crate::agents::policy::{PolicyMeta, load_trainer, read_meta, save_trainer};
 use crate::agents::td3::Trainer;
 use crate::dataset::record::EpisodeRecord;
 use crate::objects::ObjectDef;
@@ -189,6 +189,12 @@ pub enum StackingError {
     NoTimesteps,
     #[error("{}: not a stacking policy (policy.json records no stacking scene)", .0.display())]
     NotStacking(std::path::PathBuf),
+    #[error("{}: the policy observes [{policy}], this scene gives [{scene}]: it cannot act here, nor be fine-tuned here", path.display())]
+    OtherObservation {
+        path: std::path::PathBuf,
+        policy: String,
+        scene: String,
+    },
     #[error("{}: the policy was trained on scene `{trained}`, not on this one (`{given}`); pass --scene {trained}", path.display())]
     OtherScene {
         path: std::path::PathBuf,
@@ -249,9 +255,36 @@ impl TrainPlan {
                 theme: self.theme.pred.clone(),
                 tremor: self.tremor,
                 noise: scene.file.noise,
+                observation: observation_layout(scene),
+                parent: None,
             }),
         }
     }
+}
+
+/// The components of the observation `scene` gives a policy, in order.
+pub fn observation_layout(_scene: &Scene) -> Vec<String> {
+    crate::sim::OBSERVATION_LAYOUT
+        .iter()
+        .map(|c| (*c).to_owned())
+        .collect()
+}
+
+/// Errors unless the policy in `dir` (trained with `info`) observes what `scene` gives.
+fn check_observation(
+    dir: &Path,
+    info: &crate::agents::policy::StackingInfo,
+    scene: &Scene,
+) -> Result<(), StackingError> {
+    let ours = observation_layout(scene);
+    if info.observation == ours {
+        return Ok(());
+    }
+    Err(StackingError::OtherObservation {
+        path: dir.to_path_buf(),
+        policy: info.observation.join(", "),
+        scene: ours.join(", "),
+    })
 }
 
 /// A trained policy loaded for a scene, with the tremor its preset asks for.
@@ -271,6 +304,7 @@ impl ScenePolicy {
         let Some(info) = policy.meta.info.stacking.clone() else {
             return Err(StackingError::NotStacking(dir.to_path_buf()));
         };
+        check_observation(dir, &info, scene)?;
         // A policy learns where the optimum is: another action space is another task.
         if info.scene_name != scene.file.name {
             return Err(StackingError::OtherScene {
@@ -455,16 +489,39 @@ pub fn evaluate(
     )?)
 }
 
-/// A training run of a scene preset: where it saves, whether it continues a checkpoint.
+/// How a training run begins.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrainStart<'a> {
+    /// Fresh networks from the seed.
+    Fresh,
+    /// Continue the checkpoint in the job's `out` up to the plan's steps (`--resume`).
+    Resume,
+    /// The networks of the policy in this directory, on this scene and preset, with a fresh
+    /// optimiser, replay buffer and random streams from the seed (`--init-from`).
+    InitFrom(&'a Path),
+}
+
+impl<'a> TrainStart<'a> {
+    /// The start that `--resume` and `--init-from` ask for (resuming wins: a resumed
+    /// fine-tuning already holds its parent's networks).
+    pub fn of(resume: bool, init_from: Option<&'a Path>) -> Self {
+        match (resume, init_from) {
+            (true, _) => Self::Resume,
+            (false, Some(dir)) => Self::InitFrom(dir),
+            (false, None) => Self::Fresh,
+        }
+    }
+}
+
+/// A training run of a scene preset: where it saves, how it begins.
 #[derive(Debug, Clone, Copy)]
 pub struct TrainJob<'a> {
     pub scene: &'a Scene,
     pub plan: &'a TrainPlan,
     pub seed: u64,
-    /// The policy directory written (and read with `resume`).
+    /// The policy directory written (and read with [`TrainStart::Resume`]).
     pub out: &'a Path,
-    /// Continue the checkpoint in `out` up to the plan's steps.
-    pub resume: bool,
+    pub start: TrainStart<'a>,
     pub hooks: &'a EnvHooks,
 }
 
@@ -486,12 +543,24 @@ pub fn train_preset(
 ) -> Result<TrainOutcome, StackingError> {
     let plan = job.plan;
     let mut env = StackTask::with_hooks(job.scene, &plan.theme, job.hooks);
-    let mut trainer = if job.resume {
-        load_trainer(job.out, env.obs_dim(), env.act_dim())?
-    } else {
-        Trainer::new(env.obs_dim(), env.act_dim(), &plan.config, job.seed)?
+    let mut info = plan.info(job.scene);
+    let mut trainer = match job.start {
+        TrainStart::Resume => {
+            // A resumed fine-tuning keeps naming its parent.
+            set_parent(
+                &mut info,
+                read_meta(job.out)?.info.stacking.and_then(|s| s.parent),
+            );
+            load_trainer(job.out, env.obs_dim(), env.act_dim())?
+        }
+        TrainStart::Fresh => Trainer::new(env.obs_dim(), env.act_dim(), &plan.config, job.seed)?,
+        TrainStart::InitFrom(dir) => {
+            let mut trainer = Trainer::new(env.obs_dim(), env.act_dim(), &plan.config, job.seed)?;
+            let parent = init_from(dir, job.scene, &mut trainer)?;
+            set_parent(&mut info, Some(parent));
+            trainer
+        }
     };
-    let info = plan.info(job.scene);
     while trainer.steps_done() < plan.steps {
         if observer.should_stop() {
             let meta = save_trainer(job.out, &trainer, &info, true)?;
@@ -508,6 +577,37 @@ pub fn train_preset(
     }
     let meta = save_trainer(job.out, &trainer, &info, false)?;
     Ok(TrainOutcome::Finished(Box::new(meta)))
+}
+
+fn set_parent(
+    info: &mut crate::agents::policy::PolicyInfo,
+    parent: Option<crate::agents::policy::ParentPolicy>,
+) {
+    if let Some(s) = info.stacking.as_mut() {
+        s.parent = parent;
+    }
+}
+
+/// Loads the networks of the stacking policy in `dir` into `trainer`, refusing a policy
+/// that observes other components than `scene` gives; what it was is returned.
+fn init_from(
+    dir: &Path,
+    scene: &Scene,
+    trainer: &mut Trainer,
+) -> Result<crate::agents::policy::ParentPolicy, StackingError> {
+    let meta = read_meta(dir)?;
+    let Some(info) = meta.info.stacking else {
+        return Err(StackingError::NotStacking(dir.to_path_buf()));
+    };
+    check_observation(dir, &info, scene)?;
+    let meta = crate::agents::policy::init_networks(dir, trainer)?;
+    Ok(crate::agents::policy::ParentPolicy {
+        dir: dir.display().to_string(),
+        scene_name: info.scene_name,
+        preset: info.preset,
+        theme: info.theme,
+        steps: meta.steps,
+    })
 }
 
 #[cfg(test)]

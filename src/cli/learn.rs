@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use stackplay::agents::stacking::{
-    EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records, evaluate,
-    train_preset,
+    EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, TrainStart,
+    check_records, evaluate, train_preset,
 };
 use stackplay::agents::td3::Algorithm;
 use stackplay::observe::{Observers, Silent, StopSignal};
@@ -37,8 +37,12 @@ pub struct TrainArgs {
     #[arg(long)]
     out: PathBuf,
     /// Continue the run saved in --out (after Ctrl-C) up to --steps.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "init_from")]
     resume: bool,
+    /// Fine-tune: begin with the networks of the policy in DIR (trained on any scene or
+    /// object that gives the same observation), with a fresh optimiser and replay buffer.
+    #[arg(long, value_name = "DIR")]
+    init_from: Option<PathBuf>,
     /// Print policy.json's summary as JSON.
     #[arg(long)]
     json: bool,
@@ -73,7 +77,7 @@ pub fn train(args: TrainArgs) -> Result<()> {
         plan: &plan,
         seed: args.seed,
         out: &args.out,
-        resume: args.resume,
+        start: TrainStart::of(args.resume, args.init_from.as_deref()),
         hooks: &hooks,
     };
     let outcome = train_preset(job, &observers)

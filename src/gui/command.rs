@@ -194,6 +194,9 @@ pub struct TrainCommand {
     pub seed: u64,
     /// The policy directory written.
     pub out: PathBuf,
+    /// Start from this policy's networks (fine-tuning), as `train --init-from`.
+    #[serde(default)]
+    pub init_from: Option<PathBuf>,
 }
 
 fn td3() -> Algorithm {
@@ -344,6 +347,7 @@ impl JobCommand {
         match self {
             Self::Train(t) => Self::Train(TrainCommand {
                 out: at(t.out),
+                init_from: t.init_from.map(&at),
                 ..t
             }),
             Self::ResumeTrain(t) => Self::ResumeTrain(TrainCommand {

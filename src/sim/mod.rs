@@ -115,6 +115,10 @@ impl SimSettings {
     }
 }
 
+/// The observation's components, in order: the stack's height (1 or 2), then the theme's
+/// centre of gravity x and z relative to the destination, in destination widths.
+pub const OBSERVATION_LAYOUT: [&str; 3] = ["stack_height", "cog_x", "cog_z"];
+
 /// Marks the destination object.
 #[derive(Component)]
 pub struct Destination;

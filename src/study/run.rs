@@ -15,8 +15,8 @@ use super::summary::{
 };
 use super::{StudyError, figures, report};
 use crate::agents::stacking::{
-    EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, check_records,
-    train_preset,
+    EvalJob, REWARD_SCALE, ScenePolicy, TrainJob, TrainOutcome, TrainPlan, TrainStart,
+    check_records, train_preset,
 };
 use crate::agents::td3::Algorithm;
 use crate::analysis::fingerprint::Fingerprint;
@@ -352,7 +352,7 @@ pub fn train_policy(
         plan: &plan,
         seed,
         out,
-        resume: false,
+        start: TrainStart::Fresh,
         hooks: &hooks,
     };
     let meta = match train_preset(job, observer)? {

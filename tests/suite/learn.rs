@@ -190,3 +190,81 @@ fn same_seed_same_weights_and_same_dataset() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// The greedy actions of the policy in `dir` on a grid of observations.
+fn greedy(dir: &Path) -> Vec<Vec<f32>> {
+    let p = stackplay::agents::policy::load_policy(dir, 3, 2).expect("policy");
+    [[0.5, 0.0, 0.0], [1.0, 0.3, -0.2], [0.5, -0.8, 0.6]]
+        .iter()
+        .map(|o| p.act(o).expect("act"))
+        .collect()
+}
+
+#[test]
+fn init_from_starts_with_the_parents_networks_and_names_it() {
+    let root = tmp("init-from");
+    std::fs::create_dir_all(&root).expect("dir");
+    let (parent, child, resumed) = (root.join("parent"), root.join("child"), root.join("r"));
+    let train = |extra: &[&str]| {
+        let mut args = vec!["train", "--preset", "accurate", "--quiet", "--json"];
+        args.extend_from_slice(extra);
+        crate::common::stackplay(&args)
+    };
+    assert!(
+        train(&["--steps", "150", "--out", crate::common::s(&parent)])
+            .status
+            .success()
+    );
+    // 50 steps on another scene: fewer than TD3's 100 learning-start steps, so no update yet.
+    let o = train(&[
+        "--scene",
+        "scenes/voxsim.ron",
+        "--steps",
+        "50",
+        "--seed",
+        "4",
+        "--init-from",
+        crate::common::s(&parent),
+        "--out",
+        crate::common::s(&child),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(greedy(&child), greedy(&parent));
+    let meta = stackplay::agents::policy::read_meta(&child).expect("meta");
+    let info = meta.info.stacking.expect("stacking");
+    let p = info.parent.expect("the child names its parent");
+    assert_eq!(
+        (
+            p.dir.as_str(),
+            p.scene_name.as_str(),
+            p.steps,
+            info.scene_name.as_str()
+        ),
+        (crate::common::s(&parent), "paper", 150, "voxsim")
+    );
+    assert_eq!(info.observation, ["stack_height", "cog_x", "cog_z"]);
+    // A parent that observes something else is refused, naming both layouts.
+    let json = parent.join("policy.json");
+    let text = std::fs::read_to_string(&json).expect("json");
+    let other = text.replace("\"cog_z\"", "\"cog_y\"");
+    assert_ne!(other, text, "policy.json lists the observation");
+    std::fs::write(&json, other).expect("write");
+    let o = train(&[
+        "--steps",
+        "50",
+        "--init-from",
+        crate::common::s(&parent),
+        "--out",
+        crate::common::s(&resumed),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("cog_y") && err.contains("cog_z"),
+        "{err}"
+    );
+    assert!(
+        !resumed.exists(),
+        "a refused fine-tuning wrote {}",
+        resumed.display()
+    );
+}

@@ -7,7 +7,7 @@ use std::process::Command;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use sha2::{Digest, Sha256};
-use stackplay::agents::stacking::{TrainJob, TrainOutcome, TrainPlan, train_preset};
+use stackplay::agents::stacking::{TrainJob, TrainOutcome, TrainPlan, TrainStart, train_preset};
 use stackplay::agents::td3::Algorithm;
 use stackplay::observe::{Observer, Report, Silent, StopSignal};
 use stackplay::scene::Scene;
@@ -199,12 +199,12 @@ fn a_stop_request_checkpoints_and_resume_reaches_the_same_weights() {
     let plan = TrainPlan::new(&scene, "accurate", Algorithm::Td3, Some(400)).expect("plan");
     let hooks = EnvHooks::none();
     let (whole, parts) = (tmp("whole"), tmp("parts"));
-    let job = |out, resume| TrainJob {
+    let job = |out, start| TrainJob {
         scene: &scene,
         plan: &plan,
         seed: 5,
         out,
-        resume,
+        start,
         hooks: &hooks,
     };
     let stop = StopAfter {
@@ -212,14 +212,14 @@ fn a_stop_request_checkpoints_and_resume_reaches_the_same_weights() {
         seen: AtomicU64::new(0),
         signal: StopSignal::new(),
     };
-    match train_preset(job(&parts, false), &stop).expect("first part") {
+    match train_preset(job(&parts, TrainStart::Fresh), &stop).expect("first part") {
         TrainOutcome::Stopped { step, .. } => assert_eq!(step, 170),
         TrainOutcome::Finished(_) => panic!("the stop request was ignored"),
     }
-    let resumed = train_preset(job(&parts, true), &Silent).expect("resume");
+    let resumed = train_preset(job(&parts, TrainStart::Resume), &Silent).expect("resume");
     assert!(matches!(resumed, TrainOutcome::Finished(_)));
     assert!(matches!(
-        train_preset(job(&whole, false), &Silent).expect("whole"),
+        train_preset(job(&whole, TrainStart::Fresh), &Silent).expect("whole"),
         TrainOutcome::Finished(_)
     ));
     let w = |d: &Path| std::fs::read(d.join("weights.safetensors")).expect("weights");

@@ -122,6 +122,8 @@ fn save_load_round_trip_gives_identical_actions() {
             theme: "cube".into(),
             tremor: 30.0,
             noise: Default::default(),
+            observation: vec!["stack_height".into(), "cog_x".into(), "cog_z".into()],
+            parent: None,
         }),
     };
     let meta = save_trainer(&dir, &t, &info, false).unwrap();

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 use bevy::prelude::*;
 
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
-use crate::agents::stacking::{REWARD_SCALE, TrainJob, TrainOutcome, TrainPlan, train_preset};
+use crate::agents::stacking::{
+    REWARD_SCALE, TrainJob, TrainOutcome, TrainPlan, TrainStart, train_preset,
+};
 use crate::gui::command::TrainCommand;
 use crate::objects::ObjectDef;
 use crate::observe::{Observer, Observers, Report};
@@ -183,8 +185,9 @@ fn copy_pose(
     }
 }
 
-/// Starts training `cmd` on `scene` (continuing the checkpoint in `cmd.out` with `resume`),
-/// as `stackplay train [--resume]` does; the same preset and seed give the same weights.
+/// Starts training `cmd` on `scene` (continuing the checkpoint in `cmd.out` with `resume`,
+/// else from `cmd.init_from`'s networks when given), as `stackplay train [--resume |
+/// --init-from DIR]` does; the same preset and seed give the same weights.
 pub fn start(
     jobs: &mut Jobs,
     scene: &Scene,
@@ -194,6 +197,7 @@ pub fn start(
     let algo = cmd.algo;
     let plan = TrainPlan::new(scene, &cmd.preset, algo, cmd.steps).map_err(|e| e.to_string())?;
     let out = cmd.out.clone();
+    let init_from = cmd.init_from.clone();
     let first_step = if resume {
         crate::agents::policy::read_meta(&out)
             .map_err(|e| format!("nothing to resume in {}: {e}", out.display()))?
@@ -241,7 +245,7 @@ pub fn start(
             plan: &plan,
             seed,
             out: &out,
-            resume,
+            start: TrainStart::of(resume, init_from.as_deref()),
             hooks: &hooks,
         };
         let outcome = train_preset(job, &observers);

@@ -22,6 +22,8 @@ pub struct Form {
     steps: u64,
     seed: u64,
     out: String,
+    /// A policy directory to start from (fine-tuning); empty: fresh networks.
+    init_from: String,
     losses: bool,
 }
 
@@ -33,6 +35,7 @@ impl Default for Form {
             steps: 0,
             seed: 0,
             out: "policies/mine".to_owned(),
+            init_from: String::new(),
             losses: false,
         }
     }
@@ -46,6 +49,11 @@ impl Form {
         self.steps = c.steps.unwrap_or(self.steps);
         self.seed = c.seed;
         self.out = c.out.display().to_string();
+        self.init_from = c
+            .init_from
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
     }
 
     fn command(&self) -> TrainCommand {
@@ -55,6 +63,7 @@ impl Form {
             steps: (self.steps > 0).then_some(self.steps),
             seed: self.seed,
             out: self.out.clone().into(),
+            init_from: (!self.init_from.trim().is_empty()).then(|| self.init_from.trim().into()),
         }
     }
 }
@@ -98,6 +107,12 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form, v: &View) {
         ui.end_row();
         ui.label("policy directory");
         ui.text_edit_singleline(&mut f.out);
+        ui.end_row();
+        ui.label("start from");
+        ui.add(
+            egui::TextEdit::singleline(&mut f.init_from).hint_text("fresh (or a policy directory)"),
+        )
+        .on_hover_text("fine-tune: begin with this policy's networks, as `train --init-from`");
         ui.end_row();
     });
 }
