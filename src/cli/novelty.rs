@@ -10,17 +10,18 @@ use stackplay::analysis::cca::{CcaTable, cca_table};
 use stackplay::bench::classifier::{BenchReport, bench_classifier};
 use stackplay::dataset::Dataset;
 use stackplay::dataset::encode::FeatureSet;
-use stackplay::dataset::voxsim::{export_voxsim, import_voxsim_to};
+use stackplay::dataset::voxsim::{ExportLayout, export_voxsim, import_voxsim_to};
 use stackplay::novelty::experiment::{
     BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, Protocol, run_experiments, write_all_outputs,
 };
 use stackplay::novelty::request::NoveltyRequest;
 use stackplay::novelty::suite::Suite;
 
-/// `import-voxsim <dir> --prefix P --out <dataset>`: read original VoxSim CSVs into a dataset.
+/// `import-voxsim <dir> --prefix P --out <dataset>`: read VoxSim CSVs into a dataset.
 #[derive(Debug, Clone, Args)]
 pub struct ImportVoxsimArgs {
-    /// Directory holding `<prefix>-2cubes.csv`, `<prefix>-cube_sphere.csv`, ...
+    /// Directory holding `<prefix>-2cubes.csv`, `<prefix>-cube_sphere.csv`, ... (or
+    /// `<prefix>-cube_egg-<settings>.csv`, ...), each in the 2021 layout or BabyVW's later one
     pub dir: PathBuf,
     /// File name prefix, e.g. 122521.
     #[arg(long)]
@@ -46,7 +47,8 @@ pub fn run_import_voxsim(args: &ImportVoxsimArgs) -> Result<()> {
     Ok(())
 }
 
-/// `export-voxsim --dataset <dir> --prefix P --out <dir>`: write the original layout back.
+/// `export-voxsim --dataset <dir> --prefix P --out <dir> [--layout original|later]`: write
+/// the VoxSim files back.
 #[derive(Debug, Clone, Args)]
 pub struct ExportVoxsimArgs {
     /// Dataset directory to read.
@@ -58,12 +60,16 @@ pub struct ExportVoxsimArgs {
     /// Directory to write `<prefix>-*.csv` into.
     #[arg(long)]
     pub out: PathBuf,
+    /// original: the 2021 files (no header, 28 columns); later: BabyVW's
+    /// `StackingAgent.WriteOutSample` files (a header, 41 columns).
+    #[arg(long, value_enum, default_value = "original")]
+    pub layout: ExportLayout,
 }
 
 /// Exports a dataset in the VoxSim layout.
 pub fn run_export_voxsim(args: &ExportVoxsimArgs) -> Result<()> {
     let ds = Dataset::load(&args.dataset)?;
-    for p in export_voxsim(&ds, &args.prefix, &args.out)? {
+    for p in export_voxsim(&ds, &args.prefix, &args.out, args.layout)? {
         println!("wrote {}", p.display());
     }
     Ok(())

@@ -7,6 +7,7 @@ pub mod encode;
 pub mod io;
 pub mod record;
 pub mod voxsim;
+pub mod voxsim_later;
 
 use std::path::{Path, PathBuf};
 

@@ -1,12 +1,17 @@
-//! The original VoxSim CSV layout: 28 columns, no header, one file per theme object
-//! named `<prefix>-<suffix>.csv`; import into a [`Dataset`] and export back.
+//! VoxSim's CSV files, one per theme object, named `<prefix>-<suffix>.csv` (or
+//! `<prefix>-<suffix>-<anything>.csv`, as BabyVW's later data gathering named them), in
+//! either layout: the 2021 one (28 columns, no header) or the later one
+//! ([`super::voxsim_later`]), told apart by each file's first row; import into a
+//! [`Dataset`] and export back in either.
 //!
-//! The table [`VOXSIM_FILES`] is the one place in the program that names the five objects
-//! of the original study: it is a description of that file layout, not experiment logic.
+//! The table [`VOXSIM_FILES`] is the one place in the program that names the objects of
+//! the original study and of BabyVW's later data set: it is a description of those files,
+//! not experiment logic.
 
 use std::path::{Path, PathBuf};
 
 use super::io::{parse_row, read_csv_rows, records_to_csv, validate_records};
+use super::voxsim_later::{self, Layout};
 use super::{Dataset, DatasetError, DatasetObject, Provenance};
 use crate::fsutil::write_file_atomic;
 
@@ -23,8 +28,9 @@ pub struct VoxsimFile {
     pub kind: Option<&'static str>,
 }
 
-/// The five files of a VoxSim evaluation, in the reference order.
-pub const VOXSIM_FILES: [VoxsimFile; 5] = [
+/// The files of a VoxSim evaluation: the paper's five, in the reference order, then the
+/// later data set's (`DataGatherer.cs`), with BabyVW's type ids.
+pub const VOXSIM_FILES: [VoxsimFile; 10] = [
     VoxsimFile {
         suffix: "2cubes",
         type_id: 0,
@@ -55,22 +61,51 @@ pub const VOXSIM_FILES: [VoxsimFile; 5] = [
         object: "small_cube",
         kind: Some("cube"),
     },
+    later("cube_egg", 5, "egg"),
+    later("cube_rectprism", 6, "rect_prism"),
+    later("cube_cone", 7, "cone"),
+    later("cube_pyramid", 8, "pyramid"),
+    later("cube_banana", 9, "banana"),
 ];
 
-/// Reads one header-less VoxSim file, keeping the rows whose theme type is `type_id`.
-/// Every row is checked (28 numeric columns); kept rows must form contiguous episodes.
+const fn later(suffix: &'static str, type_id: u32, object: &'static str) -> VoxsimFile {
+    VoxsimFile {
+        suffix,
+        type_id,
+        object,
+        kind: None,
+    }
+}
+
+/// Reads one VoxSim file in either layout, keeping the rows whose theme type is
+/// `type_id`. Every row is checked; kept rows must form contiguous episodes.
 pub fn read_voxsim_file(
     path: &Path,
     type_id: u32,
 ) -> Result<Vec<super::EpisodeRecord>, DatasetError> {
-    let (_, rows) = read_csv_rows(path, false)?;
+    let (_, mut rows) = read_csv_rows(path, false)?;
+    let Some((line, first)) = rows.first() else {
+        return Err(DatasetError::Invalid(format!(
+            "{}: no rows",
+            path.display()
+        )));
+    };
+    let parsed = match voxsim_later::detect(path, *line, first)? {
+        Layout::Original => rows
+            .iter()
+            .map(|(line, fields)| Ok((*line, parse_row(path, *line, fields)?)))
+            .collect::<Result<Vec<_>, DatasetError>>()?,
+        Layout::Later { observation } => {
+            rows.remove(0);
+            voxsim_later::records(path, &rows, observation)?
+        }
+    };
     let mut lines = Vec::new();
     let mut records = Vec::new();
-    for (line, fields) in &rows {
-        let r = parse_row(path, *line, fields)?;
+    for (line, r) in parsed {
         if r.theme_type == type_id {
             records.push(r);
-            lines.push(*line);
+            lines.push(line);
         }
     }
     let end_line = rows.last().map_or(1, |(l, _)| l + 1);
@@ -85,14 +120,61 @@ pub fn voxsim_path(dir: &Path, prefix: &str, suffix: &str) -> PathBuf {
     dir.join(format!("{prefix}-{suffix}.csv"))
 }
 
+/// The file for `suffix` in `dir`: `<prefix>-<suffix>.csv`, else the one
+/// `<prefix>-<suffix>-*.csv` (BabyVW's later names add the run's settings); `None` if
+/// there is neither, an error if several match.
+fn find_voxsim_file(
+    dir: &Path,
+    prefix: &str,
+    suffix: &str,
+) -> Result<Option<PathBuf>, DatasetError> {
+    let exact = voxsim_path(dir, prefix, suffix);
+    if exact.exists() {
+        return Ok(Some(exact));
+    }
+    let start = format!("{prefix}-{suffix}-");
+    let entries = std::fs::read_dir(dir).map_err(|source| DatasetError::Io {
+        path: dir.to_owned(),
+        source,
+    })?;
+    let mut found: Vec<PathBuf> = entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&start) && n.ends_with(".csv"))
+        })
+        .collect();
+    found.sort();
+    match found.len() {
+        0 => Ok(None),
+        1 => Ok(found.pop()),
+        _ => Err(DatasetError::Invalid(format!(
+            "{} files match {}; keep one",
+            found.len(),
+            dir.join(format!("{start}*.csv")).display()
+        ))),
+    }
+}
+
+/// The layout `export_voxsim` writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ExportLayout {
+    /// The 2021 files: no header, 28 columns.
+    #[default]
+    Original,
+    /// `StackingAgent.WriteOutSample`'s: a header, 41 columns.
+    Later,
+}
+
 /// Imports the VoxSim files `<dir>/<prefix>-*.csv` that exist (at least one must).
 pub fn import_voxsim(dir: &Path, prefix: &str) -> Result<Dataset, DatasetError> {
     let mut objects = Vec::new();
     for f in &VOXSIM_FILES {
-        let path = voxsim_path(dir, prefix, f.suffix);
-        if !path.exists() {
+        let Some(path) = find_voxsim_file(dir, prefix, f.suffix)? else {
             continue;
-        }
+        };
         let records = read_voxsim_file(&path, f.type_id)?;
         objects.push(DatasetObject {
             name: f.object.to_owned(),
@@ -130,16 +212,25 @@ pub fn suffix_for(object: &DatasetObject) -> String {
         .map_or_else(|| object.name.clone(), |f| f.suffix.to_owned())
 }
 
-/// Writes each object as `<out>/<prefix>-<suffix>.csv` in the original header-less layout
-/// (each file written atomically; all text is rendered before the first write).
-pub fn export_voxsim(ds: &Dataset, prefix: &str, out: &Path) -> Result<Vec<PathBuf>, DatasetError> {
+/// Writes each object as `<out>/<prefix>-<suffix>.csv` in `layout`: the original
+/// header-less one, or the later one with its header (each file written atomically; all
+/// text is rendered before the first write).
+pub fn export_voxsim(
+    ds: &Dataset,
+    prefix: &str,
+    out: &Path,
+    layout: ExportLayout,
+) -> Result<Vec<PathBuf>, DatasetError> {
     let files: Vec<(PathBuf, String)> = ds
         .objects
         .iter()
         .map(|o| {
             (
                 voxsim_path(out, prefix, &super::io::sanitize(&suffix_for(o))),
-                records_to_csv(&o.records, false),
+                match layout {
+                    ExportLayout::Original => records_to_csv(&o.records, false),
+                    ExportLayout::Later => voxsim_later::to_csv(&o.records),
+                },
             )
         })
         .collect();
@@ -210,7 +301,7 @@ mod tests {
     fn good_files_import_keeping_theme_rows_and_round_trip_through_export() {
         let dir = fixture("good", None);
         let ds = import_voxsim_to(&dir, "P", &dir.join("ds")).expect("import");
-        assert_eq!(ds.objects.len(), 5);
+        assert_eq!(ds.objects.len(), VOXSIM_FILES.len());
         assert!(
             ds.objects
                 .iter()
@@ -221,7 +312,7 @@ mod tests {
             Some("cube")
         );
         let exp = dir.join("exp");
-        export_voxsim(&ds, "Q", &exp).expect("export");
+        export_voxsim(&ds, "Q", &exp, ExportLayout::Original).expect("export");
         let back = import_voxsim(&exp, "Q").expect("reimport");
         assert_eq!(back.objects, ds.objects);
         let _ = std::fs::remove_dir_all(&dir);

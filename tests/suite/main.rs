@@ -25,4 +25,5 @@ mod seams;
 mod sweep;
 mod td3;
 mod td3_pendulum;
+mod voxsim_layouts;
 mod window;

@@ -5,7 +5,7 @@
 use stackplay::analysis::cca::cca_table;
 use stackplay::dataset::Dataset;
 use stackplay::dataset::encode::FeatureSet;
-use stackplay::dataset::voxsim::{export_voxsim, import_voxsim, import_voxsim_to};
+use stackplay::dataset::voxsim::{ExportLayout, export_voxsim, import_voxsim, import_voxsim_to};
 use stackplay::novelty::experiment::{ExperimentSpec, run_experiment};
 use stackplay::novelty::suite::{Suite, suite_path};
 
@@ -58,7 +58,7 @@ fn import_export_round_trip_on_122521() {
     assert_eq!(rows, vec![997, 988, 999, 980, 1000]);
     let loaded = Dataset::load(&out.join("ds")).expect("load");
     assert_eq!(loaded.objects, ds.objects);
-    export_voxsim(&loaded, "122521", &out.join("vox")).expect("export");
+    export_voxsim(&loaded, "122521", &out.join("vox"), ExportLayout::Original).expect("export");
     let back = import_voxsim(&out.join("vox"), "122521").expect("re-import");
     assert_eq!(back.objects, ds.objects);
     let _ = std::fs::remove_dir_all(&out);
