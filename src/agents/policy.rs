@@ -50,7 +50,7 @@ pub struct StackingInfo {
 }
 
 fn paper_observation() -> Vec<String> {
-    crate::sim::OBSERVATION_LAYOUT
+    crate::scene::OBSERVATION_LAYOUT
         .iter()
         .map(|c| (*c).to_owned())
         .collect()

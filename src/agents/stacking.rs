@@ -10,7 +10,7 @@ use crate::agents::td3::Trainer;
 use crate::dataset::record::EpisodeRecord;
 use crate::objects::ObjectDef;
 use crate::observe::{Observer, Report};
-use crate::scene::Scene;
+use crate::scene::{ObservationSpec, Scene};
 use crate::sim::Outcome;
 use crate::sim::episodes::{EnvError, EnvHooks, Policy, RunSpec, StackEnv};
 
@@ -27,9 +27,15 @@ pub fn to_world_action(a: &[f32], n: f32) -> [f32; 2] {
     [map(a[0]), map(a[1])]
 }
 
-/// Scales a world observation [height 1|2, cog x, cog z] to about unit range.
-pub fn scale_obs(obs: [f32; 3]) -> Vec<f32> {
-    vec![2.0 * (obs[0] - 1.5), obs[1] / COG_SCALE, obs[2] / COG_SCALE]
+/// Scales a world observation [height 1|2, cog x, cog z] to about unit range, keeping the
+/// components the scene's agent observes (`spec`).
+pub fn scale_obs(obs: [f32; 3], spec: ObservationSpec) -> Vec<f32> {
+    let scaled = [2.0 * (obs[0] - 1.5), obs[1] / COG_SCALE, obs[2] / COG_SCALE];
+    scaled
+        .into_iter()
+        .zip(spec.mask())
+        .filter_map(|(v, on)| on.then_some(v))
+        .collect()
 }
 
 /// A `StackEnv` behind the learning contract; it keeps the record row of every attempt.
@@ -38,6 +44,9 @@ pub struct StackTask {
     env: StackEnv,
     records: Vec<EpisodeRecord>,
     noise: ObservationNoise,
+    spec: ObservationSpec,
+    /// A stack does not end the episode (`use_all_attempts`).
+    use_all_attempts: bool,
 }
 
 /// Gaussian noise on each observation component a learned policy sees, from a seeded RNG.
@@ -79,6 +88,8 @@ impl StackTask {
             env: StackEnv::with_hooks(scene, theme, hooks, 0),
             records: Vec::new(),
             noise: ObservationNoise::new(scene.file.noise.observation_sd, 0),
+            spec: scene.file.observation,
+            use_all_attempts: scene.file.use_all_attempts,
         }
     }
 
@@ -90,7 +101,7 @@ impl StackTask {
 
 impl Environment for StackTask {
     fn obs_dim(&self) -> usize {
-        3
+        self.spec.layout().len()
     }
 
     fn act_dim(&self) -> usize {
@@ -100,7 +111,7 @@ impl Environment for StackTask {
     fn reset(&mut self, seed: u64) -> Vec<f32> {
         self.noise = ObservationNoise::new(self.noise.sd, seed);
         let obs = self.env.reset(seed);
-        scale_obs(self.noise.apply(obs))
+        scale_obs(self.noise.apply(obs), self.spec)
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Transition, AgentError> {
@@ -111,12 +122,13 @@ impl Environment for StackTask {
             .step(world_action)
             .map_err(|e| AgentError::Env(Box::new(e)))?;
         self.records.push(step.record);
-        let stacked = step.outcome == Outcome::Stacked;
+        // A stack ends the episode unless every attempt is used; the attempt limit truncates it.
+        let terminated = step.outcome == Outcome::Stacked && !self.use_all_attempts;
         Ok(Transition {
-            obs: scale_obs(self.noise.apply(step.obs)),
+            obs: scale_obs(self.noise.apply(step.obs), self.spec),
             reward: step.reward * REWARD_SCALE,
-            terminated: stacked,
-            truncated: step.done && !stacked,
+            terminated,
+            truncated: step.done && !terminated,
         })
     }
 }
@@ -128,16 +140,17 @@ pub struct LearnedPolicy<'a> {
     n: f32,
     tremor: Option<(rand_distr::Normal<f32>, rand_chacha::ChaCha8Rng)>,
     noise: ObservationNoise,
+    spec: ObservationSpec,
 }
 
 impl<'a> LearnedPolicy<'a> {
     /// Acts greedily with `policy` in [0, n]^2, plus Gaussian noise of `noise` units when > 0,
-    /// on observations with Gaussian noise of `obs_sd` per component.
+    /// on the components `spec` names of observations with Gaussian noise of `obs_sd` each.
     pub fn new(
         policy: &'a crate::agents::policy::LoadedPolicy,
         n: f32,
         noise: f32,
-        obs_sd: f32,
+        (obs_sd, spec): (f32, ObservationSpec),
         seed: u64,
     ) -> Self {
         use rand::SeedableRng;
@@ -155,6 +168,7 @@ impl<'a> LearnedPolicy<'a> {
             n,
             tremor,
             noise: ObservationNoise::new(obs_sd, seed),
+            spec,
         }
     }
 }
@@ -164,7 +178,7 @@ impl Policy for LearnedPolicy<'_> {
         use rand_distr::Distribution;
         let a = self
             .policy
-            .act(&scale_obs(self.noise.apply(obs)))
+            .act(&scale_obs(self.noise.apply(obs), self.spec))
             .map_err(|e| EnvError::Policy(Box::new(e)))?;
         let a = to_world_action(&a, self.n);
         Ok(match &mut self.tremor {
@@ -263,11 +277,8 @@ impl TrainPlan {
 }
 
 /// The components of the observation `scene` gives a policy, in order.
-pub fn observation_layout(_scene: &Scene) -> Vec<String> {
-    crate::sim::OBSERVATION_LAYOUT
-        .iter()
-        .map(|c| (*c).to_owned())
-        .collect()
+pub fn observation_layout(scene: &Scene) -> Vec<String> {
+    scene.file.observation.layout()
 }
 
 /// Errors unless the policy in `dir` (trained with `info`) observes what `scene` gives.
@@ -294,17 +305,19 @@ pub struct ScenePolicy {
     pub n: f32,
     /// The scene's observation noise (sd per component).
     pub obs_sd: f32,
+    /// What the scene's agent observes.
+    pub spec: ObservationSpec,
 }
 
 impl ScenePolicy {
     /// Loads the policy in `dir` for `scene`: refuses other sizes, corrupt weights, or a
     /// policy trained on a scene with another action space.
     pub fn load(dir: &std::path::Path, scene: &Scene) -> Result<Self, StackingError> {
-        let policy = crate::agents::policy::load_policy(dir, 3, 2)?;
-        let Some(info) = policy.meta.info.stacking.clone() else {
+        let Some(info) = read_meta(dir)?.info.stacking else {
             return Err(StackingError::NotStacking(dir.to_path_buf()));
         };
         check_observation(dir, &info, scene)?;
+        let policy = crate::agents::policy::load_policy(dir, info.observation.len(), 2)?;
         // A policy learns where the optimum is: another action space is another task.
         if info.scene_name != scene.file.name {
             return Err(StackingError::OtherScene {
@@ -318,12 +331,19 @@ impl ScenePolicy {
             tremor: info.tremor,
             n: scene.file.action.n,
             obs_sd: scene.file.noise.observation_sd,
+            spec: scene.file.observation,
         })
     }
 
     /// The policy acting in the world, its tremor seeded by `seed`.
     pub fn actor(&self, seed: u64) -> LearnedPolicy<'_> {
-        LearnedPolicy::new(&self.policy, self.n, self.tremor, self.obs_sd, seed)
+        LearnedPolicy::new(
+            &self.policy,
+            self.n,
+            self.tremor,
+            (self.obs_sd, self.spec),
+            seed,
+        )
     }
 }
 
@@ -619,6 +639,17 @@ mod tests {
         assert_eq!(to_world_action(&[-1.0, 1.0], 1000.0), [0.0, 1000.0]);
         assert_eq!(to_world_action(&[0.0, 0.5], 1000.0), [500.0, 750.0]);
         assert_eq!(to_world_action(&[-3.0, 2.0], 1000.0), [0.0, 1000.0]);
-        assert_eq!(scale_obs([2.0, 0.5, -5.0]), vec![1.0, 0.1, -1.0]);
+        let both = ObservationSpec::default();
+        assert_eq!(scale_obs([2.0, 0.5, -5.0], both), vec![1.0, 0.1, -1.0]);
+        let cog = ObservationSpec {
+            height: false,
+            ..both
+        };
+        assert_eq!(scale_obs([2.0, 0.5, -5.0], cog), vec![0.1, -1.0]);
+        let height = ObservationSpec {
+            centre_of_gravity: false,
+            ..both
+        };
+        assert_eq!(scale_obs([1.0, 0.5, -5.0], height), vec![-1.0]);
     }
 }

@@ -245,10 +245,19 @@ pub(super) fn judge_attempt(
     cycle.attempt += 1;
     let attempt = cycle.attempt;
     let max_attempts = s.scene.attempts_per_episode;
-    let r = reward(outcome, attempt, max_attempts);
+    let after = if stacked { 2 } else { 1 };
+    let r = s.scene.reward.reward(crate::scene::StackChange {
+        before: cycle.height,
+        after,
+        objects: 2,
+        attempt,
+        max_attempts,
+        touched: flight.touched_dest,
+    });
+    cycle.height = after;
     cycle.cum_reward += r;
     let (record, obs) = attempt_record(s, &cycle, transform, stacked, r);
-    let done = stacked || attempt >= max_attempts;
+    let done = (stacked && !s.scene.use_all_attempts) || attempt >= max_attempts;
     cycle.phase = if done {
         Phase::EpisodeOver
     } else {

@@ -33,7 +33,7 @@ use crate::objects::{ObjectDef, Shape};
 use crate::scene::{CogAt, Scene, SceneFile, StartRotation};
 use attempt::{judge_attempt, start_attempt};
 pub use events::{AttemptFinished, EpisodeStarted, Released};
-pub use rules::{Outcome, reward};
+pub use rules::Outcome;
 pub use spawn::collider;
 use spawn::{dest_top, spawn_episode, spawn_static_world};
 
@@ -115,10 +115,6 @@ impl SimSettings {
     }
 }
 
-/// The observation's components, in order: the stack's height (1 or 2), then the theme's
-/// centre of gravity x and z relative to the destination, in destination widths.
-pub const OBSERVATION_LAYOUT: [&str; 3] = ["stack_height", "cog_x", "cog_z"];
-
 /// Marks the destination object.
 #[derive(Component)]
 pub struct Destination;
@@ -197,6 +193,8 @@ pub struct AttemptCycle {
     episode: u32,
     attempt: u32,
     cum_reward: f64,
+    /// Objects in the stack now (1: the destination alone).
+    height: u32,
     rng: ChaCha8Rng,
     episode_request: Option<(u32, u64)>,
     pending: Option<[f32; 2]>,
@@ -213,6 +211,7 @@ impl AttemptCycle {
             episode: 0,
             attempt: 0,
             cum_reward: 0.0,
+            height: 1,
             rng: ChaCha8Rng::seed_from_u64(0),
             episode_request: None,
             pending: None,

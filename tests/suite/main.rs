@@ -8,6 +8,7 @@
 
 mod common;
 
+mod agent_options;
 mod atomic;
 mod behaviour;
 mod cli;

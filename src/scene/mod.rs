@@ -12,6 +12,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{ConfigError, check_positive};
 use crate::objects::{ObjectDef, ObjectLibrary};
 
+mod agent;
+
+pub use agent::{OBSERVATION_LAYOUT, ObservationSpec, RewardRule, StackChange};
+
 /// The scene used when none is given.
 pub const DEFAULT_SCENE: &str = "scenes/paper.ron";
 
@@ -227,6 +231,16 @@ pub struct SceneFile {
     /// Noise models (all off by default).
     #[serde(default)]
     pub noise: Noise,
+    /// The reward of an attempt (BabyVW's formula; the default is the paper's scheme).
+    #[serde(default)]
+    pub reward: RewardRule,
+    /// BabyVW's `useAllAttempts`: an episode goes on after a stack until its last attempt
+    /// (off: it ends at the first stack).
+    #[serde(default)]
+    pub use_all_attempts: bool,
+    /// What the agent observes (BabyVW's `useHeight`, `useCenterOfGravity`; both on).
+    #[serde(default)]
+    pub observation: ObservationSpec,
 }
 
 /// The scene's noise models; every draw comes from the seeded RNGs (same seed, same bytes).
@@ -366,6 +380,8 @@ impl SceneFile {
         self.validate_physics(path)?;
         self.validate_noise(path)?;
         self.validate_action(path)?;
+        self.reward.validate(path)?;
+        self.observation.validate(path)?;
         self.validate_protocol(path)
     }
 
