@@ -7,7 +7,7 @@ physics splits it into convex parts (VHACD)."""
 import math
 import sys
 
-ALONG, AROUND = 24, 12
+ALONG, AROUND = 12, 8
 BEND_RADIUS, HALF_ANGLE = 0.1, math.radians(50)
 THICK = 0.018
 

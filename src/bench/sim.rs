@@ -21,7 +21,7 @@ pub struct SimBenchRow {
     pub physics_steps_per_attempt: f64,
 }
 
-/// Throughput for every theme of a scene.
+/// Throughput for each object measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct SimBench {
     pub objects: BTreeMap<String, SimBenchRow>,
@@ -29,21 +29,23 @@ pub struct SimBench {
     pub threads_all: usize,
 }
 
-/// Measures each theme of `scene` with the centred policy (sigma 5): `episodes` episodes on
-/// one thread, then `episodes` per thread with the batch runner.
+/// Measures each object of `objects` (the scene's themes when empty) with the centred policy
+/// (sigma 5): `episodes` episodes on one thread, then `episodes` per thread with the batch
+/// runner.
 ///
 /// `hooks()` gives the hooks of each timed run (a recorder, to measure what recording costs).
 pub fn bench_sim(
     scene: &Scene,
+    objects: &[String],
     episodes: u32,
     hooks: &dyn Fn() -> EnvHooks,
 ) -> Result<SimBench, EnvError> {
     let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
     let kind = Scripted::Centred { sigma: 5.0 };
     let all = rayon::current_num_threads();
-    let mut objects = BTreeMap::new();
-    for name in &scene.file.themes {
-        let theme = scene.theme(name)?.clone();
+    let mut rates = BTreeMap::new();
+    for theme in scene.themes(objects)? {
+        let name = &theme.pred;
         let mut env = StackEnv::with_hooks(scene, &theme, &hooks(), 0);
         let start = Instant::now();
         let mut rows = Vec::new();
@@ -76,7 +78,7 @@ pub fn bench_sim(
             &Silent,
         )?;
         let attempts_per_s_all = rows.len() as f64 / start.elapsed().as_secs_f64();
-        objects.insert(
+        rates.insert(
             name.clone(),
             SimBenchRow {
                 attempts_per_s_1,
@@ -86,7 +88,7 @@ pub fn bench_sim(
         );
     }
     Ok(SimBench {
-        objects,
+        objects: rates,
         threads_all: all,
     })
 }

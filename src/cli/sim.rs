@@ -181,6 +181,9 @@ pub struct BenchSimArgs {
     /// Episodes per object and thread setting.
     #[arg(long, default_value_t = 64)]
     episodes: u32,
+    /// Objects to measure, comma-separated [default: the scene's themes].
+    #[arg(long, value_delimiter = ',')]
+    objects: Vec<String>,
     #[arg(long)]
     json: bool,
     /// Record every timed run (to measure what recording costs).
@@ -188,12 +191,12 @@ pub struct BenchSimArgs {
     rerun: RerunArgs,
 }
 
-/// Measures attempts per second, headless, on one thread and on all, for each theme object.
+/// Measures attempts per second, headless, on one thread and on all, for each object.
 pub fn bench_sim(args: BenchSimArgs) -> Result<()> {
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let recorder = args.rerun.open("stackplay bench sim")?;
     let hooks = || stackplay::recording::hooks(recorder.as_ref(), RecContext::Run);
-    let b = stackplay::bench::sim::bench_sim(&scene, args.episodes, &hooks)?;
+    let b = stackplay::bench::sim::bench_sim(&scene, &args.objects, args.episodes, &hooks)?;
     super::finish_recording(recorder)?;
     let (rows, all) = (&b.objects, b.threads_all);
     if args.json {

@@ -11,8 +11,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::ConfigError;
 
 /// Rings (pole to pole) and points per ring of an ellipsoid's hull.
-const RINGS: usize = 12;
-const SEGMENTS: usize = 24;
+const RINGS: usize = 8;
+const SEGMENTS: usize = 12;
 
 /// Points on an ellipsoid of full extents `size`, its upper half narrowed by `taper`
 /// (0: an ellipsoid; 0.2: an egg whose top is a fifth narrower at its widest), in the

@@ -69,7 +69,7 @@ fn the_later_babyvw_objects_stand_topple_or_roll_as_their_shapes_do() {
     }
     // An egg on its end topples, then stays on its side on the cube's top.
     let egg = summary(&scene, "egg");
-    assert!(egg.first_attempt_fraction <= 0.05, "{egg:?}");
+    assert!(egg.first_attempt_fraction <= 0.1, "{egg:?}");
     assert!(egg.stacked_fraction >= 0.9, "{egg:?}");
     // The bent banana does not always stay first time, but does in most episodes.
     let banana = summary(&scene, "banana");
