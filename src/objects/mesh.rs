@@ -172,13 +172,26 @@ mod tests {
         assert!((max(1) - 0.04).abs() < 1e-6);
         assert!((max(0) - 0.03).abs() < 1e-3 && (max(2) - 0.02).abs() < 1e-3);
         let egg = ellipsoid_points([0.06, 0.08, 0.06], 0.2);
-        // A quarter of the height above the middle the egg is a tenth narrower than as far below.
-        let widest = |upper: bool| {
+        // A ring at height y above the middle is (1 - taper y / (h/2)) as wide as the ring
+        // as far below it.
+        let width_at = |y: f32| {
             egg.iter()
-                .filter(|p| if upper { p[1] > 0.0199 } else { p[1] < -0.0199 })
+                .filter(|p| (p[1] - y).abs() < 1e-6)
                 .map(|p| p[0].hypot(p[2]))
                 .fold(0.0, f32::max)
         };
-        assert!((widest(true) / widest(false) - 0.9).abs() < 1e-3);
+        let upper: Vec<f32> = egg
+            .iter()
+            .map(|p| p[1])
+            .filter(|y| *y > 1e-6 && *y < 0.0399)
+            .collect();
+        assert!(!upper.is_empty());
+        for y in upper {
+            let ratio = width_at(y) / width_at(-y);
+            assert!(
+                (ratio - (1.0 - 0.2 * y / 0.04)).abs() < 1e-4,
+                "at {y}: {ratio}"
+            );
+        }
     }
 }
