@@ -145,7 +145,7 @@ pub struct NoveltyArgs {
     /// paper's experiments A-H) or a suite file.
     #[arg(long, conflicts_with = "known")]
     pub suite: Option<String>,
-    /// Features: all (19) or no-voxml (16).
+    /// Features: all (19), no-voxml (16) or all+size (22: all and the theme's bounding box).
     #[arg(long, default_value = "all")]
     pub features: FeatureSet,
     /// Repetitions.

@@ -13,7 +13,8 @@ pub enum EncodeError {
     EpisodeTooLong { episode: u32, rows: usize },
 }
 
-/// Which record columns the classifier sees; written and read as `"all"` or `"no-voxml"`.
+/// Which record columns the classifier sees; written and read as `"all"`, `"no-voxml"` or
+/// `"all+size"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(try_from = "String", into = "&'static str")]
 pub enum FeatureSet {
@@ -23,12 +24,19 @@ pub enum FeatureSet {
     /// The same without the 3 VoxML jitter columns (16).
     #[serde(rename = "no-voxml")]
     NoVoxml,
+    /// The 19 and the theme's bounding box after the attempt (22): inputs that correlate
+    /// with size (the paper's future work), so a small cube can differ from a cube.
+    #[serde(rename = "all+size")]
+    AllSize,
 }
 
 const ALL: [usize; 19] = [
     3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 22, 23, 24, 25, 26, 27,
 ];
 const NO_VOXML: [usize; 16] = [3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 22, 23, 24, 25, 26, 27];
+const ALL_SIZE: [usize; 22] = [
+    3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 19, 20, 21, 22, 23, 24, 25, 26, 27,
+];
 
 impl FeatureSet {
     /// Column indices (record order) of the selected features.
@@ -36,6 +44,7 @@ impl FeatureSet {
         match self {
             FeatureSet::All => &ALL,
             FeatureSet::NoVoxml => &NO_VOXML,
+            FeatureSet::AllSize => &ALL_SIZE,
         }
     }
 
@@ -54,6 +63,7 @@ impl FeatureSet {
         match self {
             FeatureSet::All => "all",
             FeatureSet::NoVoxml => "no-voxml",
+            FeatureSet::AllSize => "all+size",
         }
     }
 }
@@ -77,7 +87,10 @@ impl std::str::FromStr for FeatureSet {
         match s {
             "all" => Ok(FeatureSet::All),
             "no-voxml" => Ok(FeatureSet::NoVoxml),
-            _ => Err(format!("unknown feature set {s:?} (all | no-voxml)")),
+            "all+size" => Ok(FeatureSet::AllSize),
+            _ => Err(format!(
+                "unknown feature set {s:?} (all | no-voxml | all+size)"
+            )),
         }
     }
 }

@@ -23,6 +23,7 @@ mod objects;
 mod paper;
 mod recording;
 mod seams;
+mod size_features;
 mod sweep;
 mod td3;
 mod td3_pendulum;

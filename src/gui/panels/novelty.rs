@@ -197,6 +197,7 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
             ui.horizontal(|ui| {
                 ui.radio_value(&mut f.features, FeatureSet::All, "all");
                 ui.radio_value(&mut f.features, FeatureSet::NoVoxml, "without VoxML");
+                ui.radio_value(&mut f.features, FeatureSet::AllSize, "all + size");
             });
             ui.label("protocol");
             egui::ComboBox::from_id_salt("protocol")
