@@ -161,3 +161,62 @@ fn the_shipped_later_objects_load_with_their_babyvw_type_ids() {
     };
     assert!(data.parts.len() >= 3, "a bent banana needs several parts");
 }
+
+#[test]
+fn the_later_objects_go_through_eval_cca_and_novelty_with_no_code_of_their_own() {
+    let d = tmp_dir("later-study");
+    let (policy, ds) = (d.join("policy"), d.join("ds"));
+    ok(&[
+        "train",
+        "--preset",
+        "accurate",
+        "--steps",
+        "150",
+        "--out",
+        s(&policy),
+        "--quiet",
+    ]);
+    ok(&[
+        "eval",
+        "--policy",
+        s(&policy),
+        "--objects",
+        "cube,egg,cone,banana",
+        "--steps",
+        "1000",
+        "--out",
+        s(&ds),
+        "--quiet",
+    ]);
+    let cca: serde_json::Value =
+        serde_json::from_slice(&ok(&["cca", "--dataset", s(&ds), "--json"])).expect("cca json");
+    let text = cca.to_string();
+    for name in ["egg", "cone", "banana"] {
+        assert!(
+            text.contains(name),
+            "{name} missing from the CCA table: {text}"
+        );
+    }
+    let v: serde_json::Value = serde_json::from_slice(&ok(&[
+        "novelty",
+        "--dataset",
+        s(&ds),
+        "--known",
+        "cube,egg",
+        "--reps",
+        "1",
+        "--epochs",
+        "20",
+        "--json",
+        "--quiet",
+    ]))
+    .expect("novelty json");
+    let candidates = &v["experiments"][0]["candidates"];
+    for name in ["cone", "banana"] {
+        assert_eq!(candidates[name]["truth"], "novel", "{name}: {candidates}");
+        assert_eq!(
+            candidates[name]["verdicts"].as_array().map(Vec::len),
+            Some(1)
+        );
+    }
+}
