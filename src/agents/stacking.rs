@@ -316,8 +316,6 @@ impl ScenePolicy {
         let Some(info) = read_meta(dir)?.info.stacking else {
             return Err(StackingError::NotStacking(dir.to_path_buf()));
         };
-        check_observation(dir, &info, scene)?;
-        let policy = crate::agents::policy::load_policy(dir, info.observation.len(), 2)?;
         // A policy learns where the optimum is: another action space is another task.
         if info.scene_name != scene.file.name {
             return Err(StackingError::OtherScene {
@@ -326,6 +324,8 @@ impl ScenePolicy {
                 given: scene.path.display().to_string(),
             });
         }
+        check_observation(dir, &info, scene)?;
+        let policy = crate::agents::policy::load_policy(dir, info.observation.len(), 2)?;
         Ok(Self {
             policy,
             tremor: info.tremor,

@@ -72,13 +72,16 @@ pub enum Layout {
 /// starts `Episode #` and names the fixed columns and `Observation[i]`s is the later
 /// layout; a row that starts with a number is the original; anything else is an error.
 pub fn detect(path: &Path, line: u64, first: &csv::StringRecord) -> Result<Layout, DatasetError> {
+    // A byte-order mark may lead the file (Windows tools write one).
+    let field = |f: &str| f.trim().trim_start_matches('\u{feff}').to_owned();
     let starts_with_number = first
         .get(0)
-        .is_some_and(|f| f.trim().parse::<f64>().is_ok());
+        .is_some_and(|f| field(f).parse::<f64>().is_ok());
     if starts_with_number {
         return Ok(Layout::Original);
     }
-    let names: Vec<&str> = first.iter().map(str::trim).collect();
+    let owned: Vec<String> = first.iter().map(field).collect();
+    let names: Vec<&str> = owned.iter().map(String::as_str).collect();
     let fixed = names.len() >= HEADER.len() && names[..HEADER.len()] == HEADER;
     let rest = names.get(HEADER.len()..).unwrap_or_default();
     let observations = rest
@@ -105,9 +108,9 @@ pub fn records(
 ) -> Result<Vec<(u64, EpisodeRecord)>, DatasetError> {
     if observation != RECORD_OBSERVATION {
         return Err(DatasetError::Invalid(format!(
-            "{}: rows observe {observation} components; a record holds {RECORD_OBSERVATION} \
-             (stack height, centre of gravity x and z), so only files of two-object scenes \
-             without relations import",
+            "{}: rows observe {observation} components; a record holds exactly \
+             {RECORD_OBSERVATION} (stack height, centre of gravity x and z), so only files of \
+             agents that observed those three import",
             path.display()
         )));
     }

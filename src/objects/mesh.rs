@@ -46,7 +46,8 @@ pub struct Decomposition {
     pub resolution: u32,
     /// Largest concavity a part may keep, as a fraction of the mesh's size.
     pub concavity: f32,
-    /// At most this many convex parts.
+    /// The parts VHACD splits toward (a hint, not a limit: it splits in halves, so the
+    /// banana's 3 gives 4).
     pub max_parts: u32,
 }
 
@@ -119,10 +120,16 @@ pub fn load_mesh(
             path.display()
         )));
     }
-    let parts = convex_parts(&vertices, &triangles, decomposition);
+    if let Some(problem) = not_a_solid(&vertices, &triangles) {
+        return Err(bad(format!("{}: {problem}", path.display())));
+    }
+    // parry's VHACD asserts on input it cannot split; a closed solid should never reach
+    // that, and if one does it is this file's error, not a crash.
+    let parts = std::panic::catch_unwind(|| convex_parts(&vertices, &triangles, decomposition))
+        .unwrap_or_default();
     if parts.is_empty() {
         return Err(bad(format!(
-            "{}: VHACD found no convex part (is the mesh closed?)",
+            "{}: VHACD found no convex part",
             path.display()
         )));
     }
@@ -130,6 +137,37 @@ pub fn load_mesh(
         vertices,
         triangles,
         parts,
+    })
+}
+
+/// Why the triangles do not bound a solid, if they do not: every edge must be shared by
+/// exactly two triangles, running opposite ways, and the enclosed volume be positive (the
+/// triangles counter-clockwise seen from outside).
+fn not_a_solid(vertices: &[[f32; 3]], triangles: &[[u32; 3]]) -> Option<String> {
+    use std::collections::HashMap;
+    let n = vertices.len() as u32;
+    if let Some(t) = triangles.iter().find(|t| t.iter().any(|&i| i >= n)) {
+        return Some(format!(
+            "a triangle {t:?} names a vertex past the {n} there are"
+        ));
+    }
+    let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
+    for [a, b, c] in triangles {
+        for (p, q) in [(a, b), (b, c), (c, a)] {
+            let (key, dir) = if p < q { ((*p, *q), 1) } else { ((*q, *p), -1) };
+            *edges.entry(key).or_default() += dir;
+        }
+    }
+    if edges.values().any(|&d| d != 0) {
+        return Some("the mesh is not closed (or its triangles turn different ways)".to_owned());
+    }
+    let at = |i: u32| bevy::math::Vec3::from_array(vertices[i as usize]);
+    let volume: f32 = triangles
+        .iter()
+        .map(|&[a, b, c]| at(a).dot(at(b).cross(at(c))) / 6.0)
+        .sum();
+    (volume <= 0.0).then(|| {
+        format!("the mesh encloses volume {volume}: its triangles must turn counter-clockwise seen from outside")
     })
 }
 

@@ -20,8 +20,8 @@ use crate::error::ConfigError;
 /// r = r > 0 ? r : r + partial_success (+ touched_destination if the theme touched it)
 /// ```
 ///
-/// The default is the paper scene's: a stack 1000 on the first attempt and 100 less per
-/// later one, a touch that fell 9, a miss -1.
+/// The default is the paper scene's: a stack 1000 (A - a + 1) / A (with its 10 attempts,
+/// 1000 on the first and 100 less per later one), a touch that fell 9, a miss -1.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardRule {

@@ -147,6 +147,12 @@ pub(super) fn start_attempt(
     });
 }
 
+/// The middle of `shape`'s box rotated by `rot`, relative to its origin.
+fn middle(shape: &crate::objects::Shape, rot: Quat) -> Vec3 {
+    let (lo, hi) = geometry::aabb(shape, rot);
+    0.5 * (lo + hi)
+}
+
 pub(super) fn in_contact(ctx: &RapierContext, a: Entity, b: Entity) -> bool {
     ctx.contact_pair(a, b)
         .is_some_and(|p| p.has_any_active_contact())
@@ -171,15 +177,18 @@ pub(super) fn attempt_record(
     r: f64,
 ) -> (EpisodeRecord, [f32; 3]) {
     let flight = &cycle.flight;
+    let rot = transform.rotation;
+    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
+    // Positions are the middle of the theme's box, as VoxSim's bounds centre (for the
+    // centred shapes exactly the body's origin; a mesh's origin may lie anywhere).
+    let centre = transform.translation + 0.5 * (lo + hi);
     let cog_pos = match s.scene.cog_at {
-        CogAt::Release => flight.release_pos,
-        CogAt::Settled => transform.translation,
+        CogAt::Release => flight.release_pos + middle(&s.theme.shape, flight.rot_before),
+        CogAt::Settled => centre,
     };
     let width = s.dest_width();
     let height = if stacked { 2.0 } else { 1.0 };
     let obs = [height, cog_pos.x / width, cog_pos.z / width];
-    let rot = transform.rotation;
-    let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
     let record = EpisodeRecord {
         episode: cycle.episode,
         theme_type: s.theme.type_id,
@@ -190,7 +199,7 @@ pub(super) fn attempt_record(
         rot_after: euler(rot),
         tilt_after: f64::from(geometry::tilt(rot)),
         jitter: v3(flight.jitter),
-        centre_after: v3(transform.translation),
+        centre_after: v3(centre),
         bbox_size: v3(hi - lo),
         observation: obs.map(f64::from),
         reward: r,
@@ -232,9 +241,8 @@ pub(super) fn judge_attempt(
     let flight = cycle.flight;
     // The middle of the theme's box, not its origin, must be above the top: a mesh's
     // origin may lie anywhere (for the centred shapes the two are the same number).
-    let (lo, hi) = geometry::aabb(&s.theme.shape, transform.rotation);
-    let middle = transform.translation.y + 0.5 * (lo.y + hi.y);
-    let stacked = on_dest && !on_ground && !lost && middle > dest_top(s);
+    let middle_y = transform.translation.y + middle(&s.theme.shape, transform.rotation).y;
+    let stacked = on_dest && !on_ground && !lost && middle_y > dest_top(s);
     let outcome = if stacked {
         Outcome::Stacked
     } else if flight.touched_dest {

@@ -12,7 +12,7 @@ pub struct RunSummary {
     pub object: String,
     pub episodes: usize,
     pub attempts: usize,
-    /// Episodes that ended in a stack.
+    /// Episodes that ended in a stack (their last attempt left the theme stacked).
     pub stacked_fraction: f64,
     /// Episodes stacked on their first attempt.
     pub first_attempt_fraction: f64,
@@ -41,14 +41,14 @@ impl RunSummary {
         for (i, r) in records.iter().enumerate() {
             attempt_in_episode += 1;
             let last = records.get(i + 1).is_none_or(|n| n.episode != r.episode);
-            // A stack (reward >= 100) only ever ends an episode.
-            if r.reward >= 100.0 {
-                stacked += 1;
-                if attempt_in_episode == 1 {
-                    first += 1;
-                }
+            // The record's stack height says whether the attempt left the theme stacked,
+            // whatever the scene's reward; an episode counts as stacked when it ends so.
+            let on_stack = r.observation[0] >= 2.0;
+            if on_stack && attempt_in_episode == 1 {
+                first += 1;
             }
             if last {
+                stacked += usize::from(on_stack);
                 episodes += 1;
                 total_reward += r.cum_reward;
                 attempt_in_episode = 0;
@@ -81,10 +81,12 @@ mod tests {
     use super::*;
 
     fn row(episode: u32, reward: f64, cum: f64) -> EpisodeRecord {
+        let height = if reward >= 100.0 { 2.0 } else { 1.0 };
         EpisodeRecord {
             episode,
             reward,
             cum_reward: cum,
+            observation: [height, 0.0, 0.0],
             ..Default::default()
         }
     }
@@ -103,5 +105,14 @@ mod tests {
         assert!((s.stacked_fraction - 2.0 / 3.0).abs() < 1e-12);
         assert!((s.first_attempt_fraction - 1.0 / 3.0).abs() < 1e-12);
         assert!((s.mean_episode_reward - (1000.0 + 909.0 + 8.0) / 3.0).abs() < 1e-9);
+        // With every attempt used, a stack kept to the end counts once, one lost does not.
+        let kept = [
+            row(0, 1000.0, 1000.0),
+            row(0, 900.0, 1900.0),
+            row(1, 1000.0, 1000.0),
+            row(1, 9.0, 1009.0),
+        ];
+        let s = RunSummary::of("x", &kept);
+        assert_eq!((s.stacked_fraction, s.first_attempt_fraction), (0.5, 1.0));
     }
 }

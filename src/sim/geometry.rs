@@ -84,13 +84,36 @@ pub fn jitter_direction_with(
 /// counter-clockwise triangles, for drawing any shape the same way physics sees it (a
 /// mesh as its own triangles, which its convex parts approximate).
 pub fn trimesh(shape: &Shape) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
-    const SUBDIV: u32 = 32;
     if let Shape::Mesh { data, .. } = shape {
         // A mesh is drawn as itself; physics sees its convex parts.
         return (data.vertices.clone(), data.triangles.clone());
     }
     let collider = super::collider(shape);
     let raw = &collider.raw;
+    if let Some(c) = raw.as_compound() {
+        // A hull that fell back to its box, offset: the parts' meshes, each moved.
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        for (pose, part) in c.shapes() {
+            let (v, t) = part_trimesh(part.as_ref());
+            let base = vertices.len() as u32;
+            vertices.extend(v.into_iter().map(|p| {
+                let q = pose.transform_point(Vec3::from_array(p));
+                [q.x, q.y, q.z]
+            }));
+            triangles.extend(
+                t.into_iter()
+                    .map(|[a, b, c]| [a + base, b + base, c + base]),
+            );
+        }
+        return (vertices, triangles);
+    }
+    part_trimesh(raw.as_ref())
+}
+
+/// The triangles of one convex collider shape.
+fn part_trimesh(raw: &dyn bevy_rapier3d::parry::shape::Shape) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    const SUBDIV: u32 = 32;
     let (vertices, triangles) = if let Some(s) = raw.as_cuboid() {
         s.to_trimesh()
     } else if let Some(s) = raw.as_ball() {

@@ -13,33 +13,50 @@ pub fn collider(shape: &Shape) -> Collider {
             Collider::capsule_y((length - diameter) / 2.0, diameter / 2.0)
         }
         Shape::Cone { diameter, height } => Collider::cone(height / 2.0, diameter / 2.0),
-        Shape::ConvexHull { points } => hull(points),
+        Shape::ConvexHull { points } => alone(hull(points)),
         Shape::Ellipsoid { size, taper } => {
-            hull(&crate::objects::mesh::ellipsoid_points(*size, *taper))
+            alone(hull(&crate::objects::mesh::ellipsoid_points(*size, *taper)))
         }
+        // Loading a mesh gives it at least one part; the mesh's own hull stands in otherwise.
+        Shape::Mesh { data, .. } if data.parts.is_empty() => alone(hull(&data.vertices)),
         Shape::Mesh { data, .. } => Collider::compound(
             data.parts
                 .iter()
-                .map(|part| (Vec3::ZERO, Quat::IDENTITY, hull(part)))
+                .map(|part| {
+                    let (at, c) = hull(part);
+                    (at, Quat::IDENTITY, c)
+                })
                 .collect(),
         ),
     }
 }
 
-/// The convex hull of `points`; a degenerate (flat) hull falls back to the points' box
-/// (validation and mesh loading guarantee at least 4 finite points).
-fn hull(points: &[[f32; 3]]) -> Collider {
+/// A collider at offset `at` from the body's origin, on its own.
+fn alone((at, c): (Vec3, Collider)) -> Collider {
+    if at == Vec3::ZERO {
+        c
+    } else {
+        Collider::compound(vec![(at, Quat::IDENTITY, c)])
+    }
+}
+
+/// The convex hull of `points` (at no offset); a degenerate (flat) hull falls back to the
+/// points' box, at its centre (validation and mesh loading guarantee at least 4 finite
+/// points; none gives a 0.1 mm box).
+fn hull(points: &[[f32; 3]]) -> (Vec3, Collider) {
     let pts: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
-    Collider::convex_hull(&pts).unwrap_or_else(|| {
-        let lo = pts.iter().copied().fold(Vec3::MAX, Vec3::min);
-        let hi = pts.iter().copied().fold(Vec3::MIN, Vec3::max);
-        let h = (hi - lo).max(Vec3::splat(1e-4)) / 2.0;
-        Collider::compound(vec![(
-            (lo + hi) / 2.0,
-            Quat::IDENTITY,
-            Collider::cuboid(h.x, h.y, h.z),
-        )])
-    })
+    if let Some(c) = Collider::convex_hull(&pts) {
+        return (Vec3::ZERO, c);
+    }
+    let lo = pts.iter().copied().fold(Vec3::MAX, Vec3::min);
+    let hi = pts.iter().copied().fold(Vec3::MIN, Vec3::max);
+    let (lo, hi) = if pts.is_empty() {
+        (Vec3::ZERO, Vec3::ZERO)
+    } else {
+        (lo, hi)
+    };
+    let h = (hi - lo).max(Vec3::splat(1e-4)) / 2.0;
+    ((lo + hi) / 2.0, Collider::cuboid(h.x, h.y, h.z))
 }
 
 pub(super) fn material_bundle(

@@ -5,19 +5,20 @@ use std::path::{Path, PathBuf};
 
 use crate::common::{ok, s, stackplay, tmp_dir};
 
-/// The paper's scene with `extra` fields added, written into `dir`.
-fn scene_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
+/// The paper's scene with each `(line, replacement)` of `edits` made (every line must be
+/// there), its objects folder made absolute, written into `dir`.
+fn scene_with(dir: &Path, name: &str, edits: &[(&str, &str)]) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenes/paper.ron"))
+    let mut text = std::fs::read_to_string(root.join("scenes/paper.ron"))
         .expect("scene")
         .replace(
             "objects_dir: \"../assets/objects\",",
-            &format!("objects_dir: {:?},\n{extra}", root.join("assets/objects")),
+            &format!("objects_dir: {:?},", root.join("assets/objects")),
         );
-    assert!(
-        text.contains(extra),
-        "the paper scene's objects_dir line moved"
-    );
+    for (line, replacement) in edits {
+        assert!(text.contains(line), "the paper scene has no `{line}`");
+        text = text.replace(line, replacement);
+    }
     let path = dir.join(name);
     std::fs::write(&path, text).expect("scene");
     path
@@ -43,7 +44,11 @@ fn run_summary(scene: &Path, object: &str) -> serde_json::Value {
 #[test]
 fn use_all_attempts_keeps_going_after_a_stack_and_rewards_keeping_it() {
     let d = tmp_dir("all-attempts");
-    let scene = scene_with(&d, "all.ron", "use_all_attempts: true,");
+    let scene = scene_with(
+        &d,
+        "all.ron",
+        &[("use_all_attempts: false,", "use_all_attempts: true,")],
+    );
     let v = run_summary(&scene, "cube");
     // Every episode uses all 10 attempts.
     assert_eq!(v["attempts"], 80, "{v}");
@@ -58,9 +63,14 @@ fn use_all_attempts_keeps_going_after_a_stack_and_rewards_keeping_it() {
 #[test]
 fn the_reward_formula_takes_babyvws_multipliers() {
     let d = tmp_dir("reward");
-    let rule = "reward: (positive_multiplier: 10.0, negative_multiplier: 2.0, \
-                partial_success: 0.5, decay: false, touched_destination: 0.0),";
-    let scene = scene_with(&d, "reward.ron", rule);
+    let rule = [
+        ("positive_multiplier: 1000.0,", "positive_multiplier: 10.0,"),
+        ("negative_multiplier: 1.0,", "negative_multiplier: 2.0,"),
+        ("partial_success: 0.0,", "partial_success: 0.5,"),
+        ("decay: true,", "decay: false,"),
+        ("touched_destination: 10.0,", "touched_destination: 0.0,"),
+    ];
+    let scene = scene_with(&d, "reward.ron", &rule);
     // A stack: (2-1)(2-1) * 10, no decay.
     assert_eq!(
         run_summary(&scene, "cube")["mean_episode_reward"].as_f64(),
@@ -79,7 +89,14 @@ fn the_reward_formula_takes_babyvws_multipliers() {
 #[test]
 fn a_policy_observes_what_its_scene_says_and_only_acts_where_that_is_the_same() {
     let d = tmp_dir("observation");
-    let scene = scene_with(&d, "cog.ron", "observation: (height: false),");
+    let scene = scene_with(
+        &d,
+        "cog.ron",
+        &[(
+            "observation: (height: true,",
+            "observation: (height: false,",
+        )],
+    );
     let policy = d.join("policy");
     ok(&[
         "train",
@@ -132,9 +149,15 @@ fn an_agent_that_observes_nothing_is_a_scene_error() {
     let scene = scene_with(
         &d,
         "blind.ron",
-        "observation: (height: false, centre_of_gravity: false),",
+        &[(
+            "observation: (height: true, centre_of_gravity: true),",
+            "observation: (height: false, centre_of_gravity: false),",
+        )],
     );
     let o = stackplay(&["objects", "--scene", s(&scene)]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("observation"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("must observe something"),
+        "{err}"
+    );
 }

@@ -220,3 +220,36 @@ fn the_later_objects_go_through_eval_cca_and_novelty_with_no_code_of_their_own()
         );
     }
 }
+
+#[test]
+fn an_open_or_inside_out_mesh_is_one_line_not_a_crash() {
+    let d = tmp_dir("badmesh");
+    let scene = u_block_world(&d);
+    let obj = u_block_obj(1.0);
+    let open: String = obj
+        .lines()
+        .filter(|l| *l != "f 9 14 15")
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(open, obj, "the face to drop is in the mesh");
+    let flipped: String = obj
+        .lines()
+        .map(|l| match l.strip_prefix("f ") {
+            Some(f) => {
+                let v: Vec<&str> = f.split(' ').collect();
+                format!("f {} {} {}\n", v[0], v[2], v[1])
+            }
+            None => format!("{l}\n"),
+        })
+        .collect();
+    for (text, expect) in [(open, "not closed"), (flipped, "counter-clockwise")] {
+        std::fs::write(d.join("objects/u.obj"), text).expect("mesh");
+        let o = stackplay(&["objects", "--scene", s(&scene)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(expect),
+            "{expect}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}

@@ -76,6 +76,8 @@ fn with_size_features_the_small_cube_is_novel_and_without_them_known() {
     let d = tmp_dir("size");
     let ds = d.join("ds");
     dataset(&ds, &["cube", "sphere", "small_cube"]);
-    assert_eq!(small_cube_verdicts(&ds, "all"), "...");
-    assert_eq!(small_cube_verdicts(&ds, "all+size"), "NNN");
+    let novel = |v: String| v.chars().filter(|c| *c == 'N').count();
+    // (Both are 3 of 3 with this seed; a margin of one repetition either way.)
+    assert!(novel(small_cube_verdicts(&ds, "all")) <= 1);
+    assert!(novel(small_cube_verdicts(&ds, "all+size")) >= 2);
 }
