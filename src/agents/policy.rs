@@ -50,10 +50,7 @@ pub struct StackingInfo {
 }
 
 fn paper_observation() -> Vec<String> {
-    crate::scene::OBSERVATION_LAYOUT
-        .iter()
-        .map(|c| (*c).to_owned())
-        .collect()
+    crate::scene::ObservationSpec::default().layout()
 }
 
 /// The policy a fine-tuned one started from: where it was and what it had learned.
@@ -369,7 +366,16 @@ fn net_dims(meta: &PolicyMeta) -> (Vec<usize>, Vec<usize>) {
 /// Loads the policy in `dir` for an environment with these sizes; errors (never panics) on
 /// other sizes, missing files, or corrupt or mis-shaped weights.
 pub fn load_policy(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<LoadedPolicy, AgentError> {
-    let meta = read_meta(dir)?;
+    load_actor(dir, read_meta(dir)?, obs_dim, act_dim)
+}
+
+/// As [`load_policy`], with `dir`'s `policy.json` already read as `meta`.
+pub fn load_actor(
+    dir: &Path,
+    meta: PolicyMeta,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<LoadedPolicy, AgentError> {
     check_dims(dir, &meta, obs_dim, act_dim)?;
     let store = Store::open(dir.join(WEIGHTS_FILE))?;
     let (adims, _) = net_dims(&meta);
@@ -380,11 +386,14 @@ pub fn load_policy(dir: &Path, obs_dim: usize, act_dim: usize) -> Result<LoadedP
 /// Replaces `trainer`'s networks (actor, critics and their targets) by those of the policy
 /// in `dir` (`train --init-from`, BabyVW's load-one-save-another); its optimiser state,
 /// replay buffer and random streams stay the fresh run's. The policy's sizes, hidden layers
-/// and critic count must be the run's. Returns the parent's metadata.
-pub fn init_networks(dir: &Path, trainer: &mut Trainer) -> Result<PolicyMeta, AgentError> {
-    let meta = read_meta(dir)?;
+/// and critic count must be the run's; `meta` is `dir`'s `policy.json`, already read.
+pub fn init_networks(
+    dir: &Path,
+    meta: &PolicyMeta,
+    trainer: &mut Trainer,
+) -> Result<(), AgentError> {
     let agent = trainer.agent_mut();
-    check_dims(dir, &meta, agent.obs_dim, agent.act_dim)?;
+    check_dims(dir, meta, agent.obs_dim, agent.act_dim)?;
     let (ours, theirs) = (&agent.config, &meta.config);
     if ours.hidden != theirs.hidden || ours.n_critics != theirs.n_critics {
         return Err(AgentError::Config(format!(
@@ -397,7 +406,7 @@ pub fn init_networks(dir: &Path, trainer: &mut Trainer) -> Result<PolicyMeta, Ag
         )));
     }
     let store = Store::open(dir.join(WEIGHTS_FILE))?;
-    let (adims, cdims) = net_dims(&meta);
+    let (adims, cdims) = net_dims(meta);
     agent.actor = store.net("actor", &adims, true)?;
     agent.actor_target = store.net("actor_target", &adims, true)?;
     let critics = agent
@@ -408,7 +417,7 @@ pub fn init_networks(dir: &Path, trainer: &mut Trainer) -> Result<PolicyMeta, Ag
         *critic = store.net(&format!("critic{k}"), &cdims, false)?;
         *target = store.net(&format!("critic_target{k}"), &cdims, false)?;
     }
-    Ok(meta)
+    Ok(())
 }
 
 /// Loads a whole run from `dir` to continue it (`--resume`): networks, targets, Adam state,

@@ -41,9 +41,21 @@ pub fn parse_row(
             found: fields.len(),
         });
     }
+    record_from(path, line, fields, &std::array::from_fn(|i| i))
+}
+
+/// The record whose column `i` is the finite number in field `columns[i]` of `fields`
+/// (a row of any layout, checked for width by the caller); `line` names it in messages.
+pub fn record_from(
+    path: &Path,
+    line: u64,
+    fields: &csv::StringRecord,
+    columns: &[usize; RECORD_COLUMNS],
+) -> Result<EpisodeRecord, DatasetError> {
     let mut row = [0.0; RECORD_COLUMNS];
-    for (column, (slot, text)) in row.iter_mut().zip(fields.iter()).enumerate() {
-        let v: f64 = text
+    for (slot, &column) in row.iter_mut().zip(columns) {
+        let text = fields.get(column).unwrap_or_default();
+        *slot = text
             .trim()
             .parse()
             .ok()
@@ -54,7 +66,6 @@ pub fn parse_row(
                 column,
                 text: text.to_owned(),
             })?;
-        *slot = v;
     }
     EpisodeRecord::from_row(&row).ok_or_else(|| DatasetError::BadId {
         path: path.to_owned(),

@@ -134,27 +134,7 @@ fn record(
             found: fields.len(),
         });
     }
-    let number = |column: usize| -> Result<f64, DatasetError> {
-        let text = &fields[column];
-        text.trim()
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| DatasetError::NotANumber {
-                path: path.to_owned(),
-                line,
-                column,
-                text: text.to_owned(),
-            })
-    };
-    let mut row = [0.0; RECORD_COLUMNS];
-    for (slot, column) in row.iter_mut().zip(RECORD_FROM_LATER) {
-        *slot = number(column)?;
-    }
-    EpisodeRecord::from_row(&row).ok_or_else(|| DatasetError::BadId {
-        path: path.to_owned(),
-        line,
-    })
+    super::io::record_from(path, line, fields, &RECORD_FROM_LATER)
 }
 
 /// For each record column, the later-layout column it comes from.

@@ -324,11 +324,12 @@ fn heat_map(a: &Area, t: &PairTable, title: &str, axes: (&str, &str)) -> Drawn {
     cells(a, title, (&t.objects, &t.objects), &v, axes)
 }
 
-/// Experiments paired by known classes, with the VoxML features first.
-/// Results grouped by known classes, the one with all features first in each group.
+/// Results grouped by known classes, the one with all features first in each group: the
+/// pairs with and without the VoxML features (experiments with size features are left
+/// out of the pairs; their tables show them).
 pub(crate) fn pairs(rs: &[ExperimentResult]) -> Vec<Vec<&ExperimentResult>> {
     let mut groups: Vec<Vec<&ExperimentResult>> = Vec::new();
-    for r in rs {
+    for r in rs.iter().filter(|r| r.features != FeatureSet::AllSize) {
         match groups.iter_mut().find(|g| g[0].known == r.known) {
             Some(g) => g.push(r),
             None => groups.push(vec![r]),

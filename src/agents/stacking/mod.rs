@@ -225,18 +225,13 @@ pub enum StackingError {
     },
 }
 
-/// The components of the observation `scene` gives a policy, in order.
-pub fn observation_layout(scene: &Scene) -> Vec<String> {
-    scene.file.observation.layout()
-}
-
 /// Errors unless the policy in `dir` (trained with `info`) observes what `scene` gives.
 pub(super) fn check_observation(
     dir: &Path,
     info: &crate::agents::policy::StackingInfo,
     scene: &Scene,
 ) -> Result<(), StackingError> {
-    let ours = observation_layout(scene);
+    let ours = scene.file.observation.layout();
     if info.observation == ours {
         return Ok(());
     }
@@ -262,7 +257,8 @@ impl ScenePolicy {
     /// Loads the policy in `dir` for `scene`: refuses other sizes, corrupt weights, or a
     /// policy trained on a scene with another action space.
     pub fn load(dir: &std::path::Path, scene: &Scene) -> Result<Self, StackingError> {
-        let Some(info) = read_meta(dir)?.info.stacking else {
+        let meta = read_meta(dir)?;
+        let Some(info) = meta.info.stacking.clone() else {
             return Err(StackingError::NotStacking(dir.to_path_buf()));
         };
         // A policy learns where the optimum is: another action space is another task.
@@ -274,7 +270,7 @@ impl ScenePolicy {
             });
         }
         check_observation(dir, &info, scene)?;
-        let policy = crate::agents::policy::load_policy(dir, info.observation.len(), 2)?;
+        let policy = crate::agents::policy::load_actor(dir, meta, info.observation.len(), 2)?;
         Ok(Self {
             policy,
             tremor: info.tremor,

@@ -57,7 +57,7 @@ impl TrainPlan {
                 theme: self.theme.pred.clone(),
                 tremor: self.tremor,
                 noise: scene.file.noise,
-                observation: observation_layout(scene),
+                observation: scene.file.observation.layout(),
                 parent: None,
             }),
         }
@@ -171,11 +171,11 @@ fn init_from(
     trainer: &mut Trainer,
 ) -> Result<crate::agents::policy::ParentPolicy, StackingError> {
     let meta = read_meta(dir)?;
-    let Some(info) = meta.info.stacking else {
+    let Some(info) = meta.info.stacking.clone() else {
         return Err(StackingError::NotStacking(dir.to_path_buf()));
     };
     check_observation(dir, &info, scene)?;
-    let meta = crate::agents::policy::init_networks(dir, trainer)?;
+    crate::agents::policy::init_networks(dir, &meta, trainer)?;
     Ok(crate::agents::policy::ParentPolicy {
         dir: dir.display().to_string(),
         scene_name: info.scene_name,

@@ -571,9 +571,7 @@ fn suite_bars(ui: &mut egui::Ui, feed: &NoveltyFeed) {
     let mut bars = [Vec::new(), Vec::new()];
     let mut whiskers = Vec::new();
     for (g, group) in groups.iter().enumerate() {
-        // The bars pair each experiment with and without the VoxML features, as the
-        // report's figure does; experiments with size features show in the table only.
-        for r in group.iter().filter(|r| r.features != FeatureSet::AllSize) {
+        for r in group {
             let f = usize::from(r.features != FeatureSet::All);
             let at = g as f64 + if f == 0 { -0.18 } else { 0.18 };
             bars[f].push(Bar::new(at, r.mean_accuracy).width(0.34).name(&r.name));
