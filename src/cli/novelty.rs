@@ -12,7 +12,8 @@ use stackplay::dataset::Dataset;
 use stackplay::dataset::encode::FeatureSet;
 use stackplay::dataset::voxsim::{ExportLayout, export_voxsim, import_voxsim_to};
 use stackplay::novelty::experiment::{
-    BatchPolicy, DEFAULT_THRESHOLD, ExperimentResult, Protocol, run_experiments, write_all_outputs,
+    BatchPolicy, DecisionRule, ExperimentResult, Protocol, ThresholdChoice, run_experiments,
+    write_all_outputs,
 };
 use stackplay::novelty::request::NoveltyRequest;
 use stackplay::novelty::suite::Suite;
@@ -151,9 +152,15 @@ pub struct NoveltyArgs {
     /// Repetitions.
     #[arg(long, default_value_t = 10)]
     pub reps: usize,
-    /// Threshold T on the dissimilarity (default 25, the paper's).
-    #[arg(long)]
-    pub threshold: Option<f64>,
+    /// Threshold T: a number (default 25, the paper's, for `--rule paper`), or auto /
+    /// auto:ALPHA to calibrate it on the known classes alone so that at most ALPHA (0.05)
+    /// of their held-out batches are judged novel (the default for the other rules).
+    #[arg(long, value_name = "T|auto[:ALPHA]")]
+    pub threshold: Option<ThresholdChoice>,
+    /// What decides a verdict: paper (D against T), or the batch's mean OOD score
+    /// (mahalanobis, knn, energy, msp) against its own threshold.
+    #[arg(long, default_value = "paper")]
+    pub rule: DecisionRule,
     /// reference (the notebooks), paper (the paper's text) or robust (the notebooks with a
     /// remedy for uniform known classes).
     #[arg(long, default_value = "reference")]
@@ -203,7 +210,8 @@ impl NoveltyArgs {
             name: self.name.clone(),
             features: self.features,
             reps: self.reps,
-            threshold: self.threshold.unwrap_or(DEFAULT_THRESHOLD),
+            threshold: self.threshold,
+            rule: self.rule,
             protocol: self.protocol,
             batch: self.batch,
             seed: self.seed,
@@ -247,20 +255,43 @@ pub fn format_experiment(r: &ExperimentResult) -> String {
     write_candidates(&mut s, r, w);
     write_confusion(&mut s, r, w);
     write_ood(&mut s, r);
+    write_rules(&mut s, r);
     s
+}
+
+/// Every decision rule at its calibrated threshold, on this experiment's classifiers.
+fn write_rules(s: &mut String, r: &ExperimentResult) {
+    let alpha = r.rules.first().map_or(0.0, |x| x.calibration.alpha);
+    let _ = writeln!(
+        s,
+        "  decision rules, each at T calibrated on the known classes (auto:{alpha}):"
+    );
+    for x in &r.rules {
+        let ts = &x.calibration.threshold_per_rep;
+        let _ = writeln!(
+            s,
+            "    {:<12} mean accuracy {:.3} [{:.2}, {:.2}]  T mean {}",
+            x.rule.name(),
+            x.mean_accuracy,
+            x.ci95[0],
+            x.ci95[1],
+            fmt_d(stackplay::analysis::stats::mean(ts))
+        );
+    }
 }
 
 /// What was run, and what the training and the known classes did out of the ordinary.
 fn write_header(s: &mut String, r: &ExperimentResult) {
     let _ = writeln!(
         s,
-        "experiment {}: known {} | features {} ({}) | {} reps | T = {} | protocol {:?} | batch {:?} | seed {}",
+        "experiment {}: known {} | features {} ({}) | {} reps | rule {} | T = {} | protocol {:?} | batch {:?} | seed {}",
         r.name,
         r.known.join(", "),
         r.features.name(),
         r.features.len(),
         r.reps,
-        r.threshold,
+        r.rule,
+        fmt_threshold(r),
         r.protocol,
         r.batch,
         r.seed
@@ -286,11 +317,31 @@ fn write_header(s: &mut String, r: &ExperimentResult) {
     }
 }
 
-/// One row per candidate (names `w` wide): truth, accuracy, interval, verdicts and D.
+/// T as the result states it: the fixed number, or the calibration and its values.
+fn fmt_threshold(r: &ExperimentResult) -> String {
+    match &r.calibration {
+        None => r.threshold.to_string(),
+        Some(c) => {
+            let ts: Vec<String> = c.threshold_per_rep.iter().map(|&t| fmt_d(t)).collect();
+            format!(
+                "auto:{} (calibrated on the known classes: {})",
+                c.alpha,
+                ts.join(" ")
+            )
+        }
+    }
+}
+
+/// One row per candidate (names `w` wide): truth, accuracy, interval, verdicts and the
+/// statistic the rule compared with T (D for the paper's rule).
 fn write_candidates(s: &mut String, r: &ExperimentResult, w: usize) {
+    let what = match r.rule {
+        DecisionRule::Paper => "D".to_owned(),
+        rule => format!("mean {rule} score"),
+    };
     let _ = writeln!(
         s,
-        "  {:w$}  truth  accuracy  95% CI          verdicts    D per repetition",
+        "  {:w$}  truth  accuracy  95% CI          verdicts    {what} per repetition",
         "object"
     );
     for c in &r.candidates {
@@ -299,7 +350,12 @@ fn write_candidates(s: &mut String, r: &ExperimentResult, w: usize) {
             .iter()
             .map(|&v| if v { 'N' } else { '.' })
             .collect();
-        let ds: Vec<String> = c.dissimilarity.iter().map(|&d| fmt_d(d)).collect();
+        let stat = if r.rule == DecisionRule::Paper {
+            &c.dissimilarity
+        } else {
+            &c.statistic
+        };
+        let ds: Vec<String> = stat.iter().map(|&d| fmt_d(d)).collect();
         let _ = writeln!(
             s,
             "  {:w$}  {:<5}  {:>8.2}  [{:.2}, {:.2}]    {:<10}  {}",
@@ -370,7 +426,11 @@ pub fn format_suite(results: &[ExperimentResult], suite: &Suite) -> String {
     for c in &cols {
         let _ = write!(s, " {c:>10}");
     }
-    let _ = writeln!(s, " {:>6} {:>9} {:>6}", "mean", "notebook", "dev");
+    let _ = write!(s, " {:>6} {:>9} {:>6}", "mean", "notebook", "dev");
+    for rule in DecisionRule::ALL {
+        let _ = write!(s, " {:>11}", rule.name());
+    }
+    let _ = writeln!(s);
     for r in results {
         let _ = write!(
             s,
@@ -388,14 +448,27 @@ pub fn format_suite(results: &[ExperimentResult], suite: &Suite) -> String {
             let _ = write!(s, " {:>10}", acc.map_or("-".into(), |a| format!("{a:.1}")));
         }
         let nb = suite.entry(&r.name).and_then(|e| e.notebook_mean);
-        let _ = writeln!(
+        let _ = write!(
             s,
             " {:>6.2} {:>9} {:>6.3}",
             r.mean_accuracy,
             nb.map_or("-".into(), |v| format!("{v:.2}")),
             r.dev_accuracy
         );
+        for x in &r.rules {
+            let _ = write!(s, " {:>11.2}", x.mean_accuracy);
+        }
+        let _ = writeln!(s);
     }
+    let alpha = results
+        .first()
+        .and_then(|r| r.rules.first())
+        .map_or(0.0, |x| x.calibration.alpha);
+    let _ = writeln!(
+        s,
+        "(the last {} columns: mean accuracy of each decision rule at T calibrated on the known classes, auto:{alpha})",
+        DecisionRule::ALL.len()
+    );
     s
 }
 

@@ -4,6 +4,7 @@
 
 mod evaluation;
 mod novelty;
+mod novelty_scores;
 mod plots;
 mod training;
 

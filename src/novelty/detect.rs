@@ -108,6 +108,18 @@ pub struct Judgement {
     pub degenerate: Option<Degenerate>,
 }
 
+impl Judgement {
+    /// The verdict at threshold `t` instead of the one judged with: D against `t`, or,
+    /// where the outlier ratio is infinite, the verdict it decided whatever the threshold.
+    pub fn novel_at(&self, t: f64) -> bool {
+        if self.outlier_ratio.is_infinite() {
+            self.novel
+        } else {
+            self.dissimilarity > t
+        }
+    }
+}
+
 /// A spread this small relative to the mean embedding counts as none.
 const NO_SPREAD: f64 = 1e-6;
 

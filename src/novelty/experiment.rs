@@ -17,6 +17,7 @@ use super::cnn::{
 };
 use super::detect::{Judgement, NoveltyParams, judge_with_floor, majority};
 use super::ood::{OodModel, SCORE_NAMES};
+pub use super::rule::{DecisionRule, ThresholdChoice};
 use crate::analysis::stats::{auroc, fpr_at_95_tpr, mean, wilson_ci95};
 use crate::dataset::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episodes};
 use crate::dataset::{Dataset, DatasetError};
@@ -35,8 +36,12 @@ mod result;
 
 pub use files::{embeddings_csv, write_all_outputs, write_outputs};
 use repetition::{RepOutcome, prepare, run_rep};
-pub use result::{CandidateResult, Confusion, ExperimentResult, OodResult};
-use result::{candidate_results, degenerate_classes, ood_results, ood_sets, summed_confusion};
+pub use result::{
+    CalibrationResult, CandidateResult, Confusion, ExperimentResult, OodResult, RuleResult,
+};
+use result::{
+    candidate_results, degenerate_classes, ood_results, ood_sets, rule_results, summed_confusion,
+};
 
 /// Which variant of the method to run (docs/novelty.md, "Protocols": where the paper's
 /// text and its reference notebooks differ).
@@ -174,8 +179,13 @@ pub struct ExperimentSpec {
     pub features: FeatureSet,
     /// Repetitions (each a freshly initialised classifier).
     pub reps: usize,
-    /// Threshold T on D.
+    /// Threshold T, where it is fixed (`calibration` is `None`).
     pub threshold: f64,
+    /// With `Some(alpha)` (`--threshold auto:ALPHA`), T is calibrated in each repetition
+    /// on the known classes alone (see [`super::rule`]) instead of fixed.
+    pub calibration: Option<f64>,
+    /// The statistic that decides the verdicts (the paper's D unless told).
+    pub rule: DecisionRule,
     /// Method variant.
     pub protocol: Protocol,
     /// Batch policy.
@@ -206,6 +216,8 @@ impl ExperimentSpec {
             features,
             reps: 10,
             threshold: DEFAULT_THRESHOLD,
+            calibration: None,
+            rule: DecisionRule::Paper,
             protocol: Protocol::Reference,
             batch: BatchPolicy::All,
             seed: 0,
@@ -243,7 +255,31 @@ impl ExperimentSpec {
                 self.threshold
             ));
         }
+        if let Some(a) = self.calibration.filter(|a| !(*a > 0.0 && *a < 1.0)) {
+            return bad(format!(
+                "calibration share {a}: expected a number strictly between 0 and 1"
+            ));
+        }
         Ok(())
+    }
+
+    /// The threshold as asked for.
+    pub fn threshold_choice(&self) -> ThresholdChoice {
+        match self.calibration {
+            Some(alpha) => ThresholdChoice::Auto { alpha },
+            None => ThresholdChoice::Fixed(self.threshold),
+        }
+    }
+
+    /// Sets the threshold as asked for (a fixed T, or a calibration).
+    pub fn set_threshold(&mut self, choice: ThresholdChoice) {
+        match choice {
+            ThresholdChoice::Fixed(t) => {
+                self.threshold = t;
+                self.calibration = None;
+            }
+            ThresholdChoice::Auto { alpha } => self.calibration = Some(alpha),
+        }
     }
 }
 
@@ -346,12 +382,26 @@ pub fn run_experiment(
     let dev_correct: usize = outcomes.iter().map(|r| r.dev_correct).sum();
     let dev_total: usize = outcomes.iter().map(|r| r.dev_total).sum();
     let (ood_positives, ood_negatives) = ood_sets(ds, &p, &classes);
+    let alpha = spec.calibration.unwrap_or(super::rule::DEFAULT_ALPHA);
+    let rules = rule_results(ds, &p, &outcomes, alpha, &scored);
+    let calibration = spec.calibration.and_then(|_| {
+        rules
+            .iter()
+            .find(|r| r.rule == spec.rule)
+            .map(|r| r.calibration.clone())
+    });
+    let threshold = calibration
+        .as_ref()
+        .map_or(spec.threshold, |c| mean(&c.threshold_per_rep));
     Ok(ExperimentResult {
         name: spec.name.clone(),
         known: classes.clone(),
         features: spec.features,
         reps: spec.reps,
-        threshold: spec.threshold,
+        threshold,
+        calibration,
+        rule: spec.rule,
+        rules,
         protocol: spec.protocol,
         batch: spec.batch,
         seed: spec.seed,

@@ -6,4 +6,5 @@ pub mod detect;
 pub mod experiment;
 pub mod ood;
 pub mod request;
+pub mod rule;
 pub mod suite;

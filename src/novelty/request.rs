@@ -7,7 +7,8 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use super::experiment::{BatchPolicy, DEFAULT_THRESHOLD, ExperimentSpec, NoveltyError, Protocol};
+use super::experiment::{BatchPolicy, ExperimentSpec, NoveltyError, Protocol};
+use super::rule::{DecisionRule, ThresholdChoice};
 use super::suite::Suite;
 use crate::dataset::encode::FeatureSet;
 
@@ -28,8 +29,11 @@ pub struct NoveltyRequest {
     pub features: FeatureSet,
     /// Repetitions.
     pub reps: usize,
-    /// Threshold T on D.
-    pub threshold: f64,
+    /// Threshold T: a number, or `"auto"` / `"auto:ALPHA"` to calibrate it on the known
+    /// classes (`None`: the rule's default, see [`ThresholdChoice::default_for`]).
+    pub threshold: Option<ThresholdChoice>,
+    /// The statistic that decides the verdicts.
+    pub rule: DecisionRule,
     /// Method variant.
     pub protocol: Protocol,
     /// Candidate batches.
@@ -60,7 +64,8 @@ impl Default for NoveltyRequest {
             name: spec.name,
             features: spec.features,
             reps: spec.reps,
-            threshold: DEFAULT_THRESHOLD,
+            threshold: None,
+            rule: spec.rule,
             protocol: spec.protocol,
             batch: spec.batch,
             seed: spec.seed,
@@ -95,7 +100,11 @@ impl NoveltyRequest {
     fn base_spec(&self) -> ExperimentSpec {
         let mut base = ExperimentSpec::new(self.name.clone(), self.known.clone(), self.features);
         base.reps = self.reps;
-        base.threshold = self.threshold;
+        base.rule = self.rule;
+        base.set_threshold(
+            self.threshold
+                .unwrap_or_else(|| ThresholdChoice::default_for(self.rule)),
+        );
         base.protocol = self.protocol;
         base.batch = self.batch;
         base.seed = self.seed;

@@ -150,6 +150,15 @@ fn novelty_figures(
         )?;
     }
     sheet.put(
+        &format!("rules-{name}.svg"),
+        format!(
+            "Mean accuracy per experiment with 95% intervals: D at T = {}, and each decision rule at its threshold calibrated on the known classes, `{name}`",
+            o.summary.threshold
+        ),
+        (1100, 500),
+        &|a| super::beyond::rule_bars(a, &o.summary.datasets[name], o.summary.threshold, name),
+    )?;
+    sheet.put(
         &format!("threshold-{name}.svg"),
         format!(
             "Mean accuracy against the threshold T per experiment, `{name}` (the paper's T = {} marked)",

@@ -3,6 +3,7 @@
 //! compare with VoxSim's logs, sweep the threshold, and write a report with the paper's
 //! tables and figures beside ours.
 
+mod beyond;
 pub mod figures;
 pub mod outputs;
 pub mod plan;

@@ -40,6 +40,19 @@ pub struct CandidateSummary {
     pub notebook: Option<f64>,
 }
 
+/// One decision rule at its calibrated threshold, in one experiment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RuleSummary {
+    /// The share of the known classes' pseudo-batches T may call novel.
+    pub alpha: f64,
+    /// The calibrated T, mean over the repetitions (`None` where it was infinite in one).
+    pub threshold: Option<f64>,
+    /// Mean accuracy over the suite's scored candidates.
+    pub mean_accuracy: f64,
+    /// Wilson 95% interval of their pooled verdicts.
+    pub ci95: [f64; 2],
+}
+
 /// One experiment's results.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ExperimentSummary {
@@ -64,6 +77,9 @@ pub struct ExperimentSummary {
     /// The notebooks' mean accuracy, where reported.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub notebook_mean: Option<f64>,
+    /// Each decision rule at its calibrated threshold, by rule name.
+    #[serde(default)]
+    pub rules: BTreeMap<String, RuleSummary>,
 }
 
 impl ExperimentSummary {
@@ -110,6 +126,21 @@ impl ExperimentSummary {
                 .map(|(k, o)| (k.clone(), [o.auroc, o.fpr95]))
                 .collect(),
             notebook_mean: entry.and_then(|e| e.notebook_mean),
+            rules: r
+                .rules
+                .iter()
+                .map(|x| {
+                    let ts = &x.calibration.threshold_per_rep;
+                    let t = crate::analysis::stats::mean(ts);
+                    let s = RuleSummary {
+                        alpha: x.calibration.alpha,
+                        threshold: t.is_finite().then_some(t),
+                        mean_accuracy: x.mean_accuracy,
+                        ci95: x.ci95,
+                    };
+                    (x.rule.name().to_owned(), s)
+                })
+                .collect(),
         }
     }
 }

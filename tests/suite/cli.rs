@@ -118,6 +118,8 @@ fn a_novelty_run_that_cannot_give_a_result_is_one_line_before_any_training() {
         ("--reps=0", "0 repetitions of 500 epochs"),
         ("--threshold=NaN", "threshold NaN"),
         ("--threshold=-1", "threshold -1"),
+        ("--threshold=auto:1", "calibration share 1"),
+        ("--threshold=auto:0", "calibration share 0"),
         ("--until-loss=0", "training until loss 0"),
         ("--until-loss=NaN", "training until loss NaN"),
     ] {

@@ -61,7 +61,7 @@ fn axis_texts(svg: &str) -> Vec<String> {
 }
 
 /// The axis names each figure must show, by file name prefix.
-const AXES: [(&str, [&str; 2]); 7] = [
+const AXES: [(&str, [&str; 2]); 8] = [
     ("training", ["training episode", "episode reward"]),
     ("evaluation", ["episode", "episode reward"]),
     ("cca", ["object", "object"]),
@@ -78,6 +78,7 @@ const AXES: [(&str, [&str; 2]); 7] = [
         ["principal component 1", "principal component 2"],
     ),
     ("threshold", ["threshold T (log scale)", "mean accuracy"]),
+    ("rules", ["experiment", "mean accuracy"]),
 ];
 
 fn check_figures(dir: &Path, report: &str) {
@@ -106,8 +107,8 @@ fn check_figures(dir: &Path, report: &str) {
         );
         seen += 1;
     }
-    // training, 2 evaluations, 3 CCA maps + average + paper, and 4 per dataset
-    assert_eq!(seen, 1 + 2 + 2 + 2 + 2 * 4, "figures in {}", dir.display());
+    // training, 2 evaluations, 3 CCA maps + average + paper, and 5 per dataset
+    assert_eq!(seen, 1 + 2 + 2 + 2 + 2 * 5, "figures in {}", dir.display());
 }
 
 #[test]
@@ -180,6 +181,20 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
             for (o, c) in e["candidates"].as_object().expect("candidates") {
                 keys(c, &["truth", "accuracy", "ci95"], o);
             }
+            // every decision rule, each at its calibrated threshold, on the same classifiers
+            let rules = e["rules"].as_object().expect("rules");
+            let mut rule_names: Vec<&String> = rules.keys().collect();
+            rule_names.sort();
+            assert_eq!(
+                rule_names,
+                ["energy", "knn", "mahalanobis", "msp", "paper"],
+                "{d} {name}"
+            );
+            for (r, x) in rules {
+                let acc = x["mean_accuracy"].as_f64().expect("accuracy");
+                assert!((0.0..=1.0).contains(&acc), "{d} {name} {r}: {acc}");
+                assert_eq!(x["alpha"].as_f64(), Some(0.05), "{d} {name} {r}");
+            }
             // the sweep re-judges the repetitions: at the run's own T it gives the run's accuracy
             let sweep = v["threshold_sweep"][d][name].as_array().expect("sweep");
             let at_t = sweep
@@ -220,6 +235,10 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
         );
     }
     let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    assert!(
+        report.contains("## Beyond the paper: decision rules and a calibrated threshold"),
+        "the rules' section is missing"
+    );
     check_figures(&dir, &report);
 }
 

@@ -10,7 +10,8 @@ use crate::analysis::cca::{CcaTable, cca_table};
 use crate::dataset::Dataset;
 use crate::dataset::encode::FeatureSet;
 use crate::novelty::experiment::{
-    ExperimentResult, ExperimentSpec, NoveltyError, RepVerdict, run_experiments, write_all_outputs,
+    DecisionRule, ExperimentResult, ExperimentSpec, NoveltyError, RepVerdict, run_experiments,
+    write_all_outputs,
 };
 use crate::novelty::request::NoveltyRequest;
 use crate::observe::{Observer, Observers, Report};
@@ -40,7 +41,9 @@ pub struct ExperimentView {
     pub name: String,
     pub known: Vec<String>,
     pub features: FeatureSet,
-    pub threshold: f64,
+    /// The fixed T on D the strip plot marks (`None` where T is calibrated or another
+    /// rule decides).
+    pub threshold: Option<f64>,
     pub reps: usize,
     /// Repetitions finished so far, in the order they finished.
     pub done: Vec<LiveRep>,
@@ -117,7 +120,8 @@ fn view(spec: &ExperimentSpec) -> ExperimentView {
         name: spec.name.clone(),
         known: spec.known.clone(),
         features: spec.features,
-        threshold: spec.threshold,
+        threshold: (spec.rule == DecisionRule::Paper && spec.calibration.is_none())
+            .then_some(spec.threshold),
         reps: spec.reps,
         done: Vec::new(),
         scatter: Vec::new(),
@@ -136,14 +140,17 @@ pub fn start(jobs: &mut Jobs, cmd: &NoveltyRequest) -> Result<(), String> {
     let recorder = jobs.recorder();
     *super::read(&feed) = NoveltyFeed {
         title: format!(
-            "{}: {} ({} reps, T = {}, {} protocol, seed {})",
+            "{}: {} ({} reps, rule {}, T = {}, {} protocol, seed {})",
             cmd.dataset.display(),
             cmd.suite.as_ref().map_or_else(
                 || format!("known {}", cmd.known.join(", ")),
                 |s| format!("suite {s}")
             ),
             cmd.reps,
-            cmd.threshold,
+            cmd.rule,
+            specs
+                .first()
+                .map_or_else(String::new, |s| s.threshold_choice().to_string()),
             cmd.protocol.name(),
             cmd.seed
         ),

@@ -13,8 +13,11 @@ use crate::gui::command::{ImportCommand, JobCommand, UiCommand};
 use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::gui::recent::{self, Recent};
-use crate::novelty::experiment::{DEFAULT_THRESHOLD, Protocol, Truth};
+use crate::novelty::experiment::{
+    DEFAULT_THRESHOLD, DecisionRule, Protocol, ThresholdChoice, Truth,
+};
 use crate::novelty::request::NoveltyRequest;
+use crate::novelty::rule::DEFAULT_ALPHA;
 
 /// A dataset path and when its manifest was written.
 type DatasetKey = (String, Option<std::time::SystemTime>);
@@ -30,6 +33,10 @@ pub struct Form {
     features: FeatureSet,
     reps: usize,
     threshold: f64,
+    /// Whether T is calibrated on the known classes (at share `alpha`) instead of fixed.
+    auto: bool,
+    alpha: f64,
+    rule: DecisionRule,
     protocol: Protocol,
     seed: u64,
     epochs: usize,
@@ -53,6 +60,9 @@ impl Default for Form {
             features: FeatureSet::All,
             reps: 10,
             threshold: DEFAULT_THRESHOLD,
+            auto: false,
+            alpha: DEFAULT_ALPHA,
+            rule: DecisionRule::Paper,
             protocol: Protocol::Reference,
             seed: 0,
             epochs: 500,
@@ -75,7 +85,20 @@ impl Form {
         }
         self.features = c.features;
         self.reps = c.reps;
-        self.threshold = c.threshold;
+        self.rule = c.rule;
+        match c
+            .threshold
+            .unwrap_or_else(|| ThresholdChoice::default_for(c.rule))
+        {
+            ThresholdChoice::Fixed(t) => {
+                self.threshold = t;
+                self.auto = false;
+            }
+            ThresholdChoice::Auto { alpha } => {
+                self.alpha = alpha;
+                self.auto = true;
+            }
+        }
         self.protocol = c.protocol;
         self.seed = c.seed;
         self.epochs = c.epochs;
@@ -101,7 +124,12 @@ impl Form {
             suite: suite.map(str::to_owned),
             features: self.features,
             reps: self.reps,
-            threshold: self.threshold,
+            threshold: Some(if self.auto {
+                ThresholdChoice::Auto { alpha: self.alpha }
+            } else {
+                ThresholdChoice::Fixed(self.threshold)
+            }),
+            rule: self.rule,
             protocol: self.protocol,
             seed: self.seed,
             epochs: self.epochs,
@@ -211,11 +239,32 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
             ui.label("repetitions");
             ui.add(egui::DragValue::new(&mut f.reps).range(1..=100));
             ui.label("threshold T");
-            ui.add(
-                egui::DragValue::new(&mut f.threshold)
-                    .range(0.0..=1e6)
-                    .speed(0.5),
-            );
+            ui.horizontal(|ui| {
+                ui.add_enabled(
+                    !f.auto,
+                    egui::DragValue::new(&mut f.threshold)
+                        .range(0.0..=1e6)
+                        .speed(0.5),
+                );
+                ui.checkbox(&mut f.auto, "auto").on_hover_text(
+                    "calibrate T on the known classes alone: at most this share of their held-out batches judged novel",
+                );
+                ui.add_enabled(
+                    f.auto,
+                    egui::DragValue::new(&mut f.alpha)
+                        .range(0.001..=0.5)
+                        .speed(0.005),
+                );
+            });
+            ui.end_row();
+            ui.label("decision rule");
+            egui::ComboBox::from_id_salt("rule")
+                .selected_text(f.rule.name())
+                .show_ui(ui, |ui| {
+                    for r in DecisionRule::ALL {
+                        ui.selectable_value(&mut f.rule, r, r.name());
+                    }
+                });
             ui.end_row();
             ui.label("seed");
             ui.add(egui::DragValue::new(&mut f.seed));
@@ -344,7 +393,7 @@ fn strips(feed: &NoveltyFeed, x: &ExperimentView) -> Vec<Strip> {
         verdicts
             .map(|v| v.dissimilarity)
             .filter(|d| d.is_finite())
-            .fold(10.0 * x.threshold, f64::max),
+            .fold(10.0 * x.threshold.unwrap_or(1.0), f64::max),
     ) + 0.5;
     let spread = |k: usize| {
         if x.reps > 1 {
@@ -386,7 +435,10 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
     }
     Plot::new(format!("strip-{}", x.name))
         .height(180.0)
-        .y_axis_label(format!("D (log scale); line: T = {}", x.threshold))
+        .y_axis_label(match x.threshold {
+            Some(t) => format!("D (log scale); line: T = {t}"),
+            None => "D (log scale); T calibrated per repetition".to_owned(),
+        })
         .y_axis_formatter(|m, _| format!("{:.0e}", 10f64.powf(m.value)))
         .x_axis_formatter(plots::categories(feed.objects.clone()))
         .label_formatter(move |pos| match pos {
@@ -422,11 +474,13 @@ fn strip_plot(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
                         .shape(MarkerShape::Up),
                 );
             }
-            p.hline(
-                HLine::new(format!("T = {}", x.threshold), log_d(x.threshold))
-                    .color(THRESHOLD_LINE)
-                    .width(3.0),
-            );
+            if let Some(t) = x.threshold {
+                p.hline(
+                    HLine::new(format!("T = {t}"), log_d(t))
+                        .color(THRESHOLD_LINE)
+                        .width(3.0),
+                );
+            }
         });
 }
 
@@ -459,20 +513,7 @@ fn experiment_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
     });
     scatter(ui, feed, x);
     if let Some(r) = &x.result {
-        ui.strong("OOD scores (mean over repetitions)");
-        egui::Grid::new("ood").striped(true).show(ui, |ui| {
-            for h in ["score", "AUROC", "FPR at 95% TPR"] {
-                ui.strong(h);
-            }
-            ui.end_row();
-            let fmt = |v: Option<f64>| v.map_or_else(|| "-".to_owned(), |v| format!("{v:.3}"));
-            for (name, o) in &r.ood {
-                ui.label(name);
-                ui.label(fmt(o.auroc));
-                ui.label(fmt(o.fpr95));
-                ui.end_row();
-            }
-        });
+        super::novelty_scores::scores_ui(ui, r);
     }
 }
 

@@ -3,6 +3,10 @@
 //! on the known classes, evaluated on their dev-test episodes and judging every batch.
 
 use super::*;
+use crate::novelty::rule::{
+    DEFAULT_ALPHA, calibration_rng, d_calibration_values, quantile_threshold,
+    score_calibration_values,
+};
 
 pub(super) struct RepOutcome {
     pub(super) epochs: usize,
@@ -10,9 +14,22 @@ pub(super) struct RepOutcome {
     pub(super) dev_total: usize,
     pub(super) confusion: Vec<Vec<usize>>,
     pub(super) judgements: Vec<(u32, Judgement)>,
+    /// Every rule's verdicts with its calibrated threshold, in [`DecisionRule::ALL`] order.
+    pub(super) rules: Vec<RuleOutcome>,
+    /// The experiment's own verdicts: its rule, at its threshold (fixed or calibrated).
+    pub(super) verdict: RuleOutcome,
     pub(super) ood: OodPairs,
     pub(super) mahalanobis_identity: bool,
     pub(super) embeddings: Vec<EmbeddingRow>,
+}
+
+/// One rule's verdicts in one repetition: the threshold it used and, per object, the
+/// statistic compared with it and the verdict.
+#[derive(Debug, Clone)]
+pub(super) struct RuleOutcome {
+    pub(super) threshold: f64,
+    pub(super) statistic: Vec<f64>,
+    pub(super) novel: Vec<bool>,
 }
 
 /// Prepared, repetition-independent inputs.
@@ -211,12 +228,17 @@ pub(super) fn run_rep(
         .count();
     let out = RepOutputs::of(&cnn, spec, p)?;
     let (ood, model) = ood_scores(&cnn, p, &out.standardized)?;
+    let judgements = out.judgements(spec, p);
+    let rules = out.rule_outcomes(spec, p, &cnn, &model, &judgements, rep)?;
+    let verdict = own_verdict(spec, &judgements, &rules);
     let mut outcome = RepOutcome {
         epochs,
         dev_correct,
         dev_total: dev_pred.len(),
         confusion: dev_confusion(&p.dev_labels, &dev_pred, p.known_idx.len()),
-        judgements: out.judgements(spec, p),
+        judgements,
+        rules,
+        verdict,
         ood,
         mahalanobis_identity: model.identity_fallback,
         embeddings: out.embedding_rows(p, rep),
@@ -292,12 +314,19 @@ impl RepOutputs {
         }
     }
 
+    /// The known classes' mean within-class spread of the test embeddings.
+    fn floor(&self, spec: &ExperimentSpec, p: &Prepared) -> Vec<f64> {
+        known_spread(p, &|o| self.test_embeddings(o), &|o| {
+            batch_range(spec, p, o)
+        })
+    }
+
     /// Per object, the known class its batch votes for and the test against that class.
     fn judgements(&self, spec: &ExperimentSpec, p: &Prepared) -> Vec<(u32, Judgement)> {
         let classes = p.known_idx.len();
         let params = spec.protocol.params(spec.threshold);
         let batch = |o: usize| batch_range(spec, p, o);
-        let floor = known_spread(p, &|o| self.test_embeddings(o), &batch);
+        let floor = self.floor(spec, p);
         self.standardized
             .iter()
             .enumerate()
@@ -317,6 +346,69 @@ impl RepOutputs {
             .collect()
     }
 
+    /// Every rule's verdicts on every object, each at the threshold calibrated on the known
+    /// classes of this repetition (at the experiment's share, or [`DEFAULT_ALPHA`]).
+    fn rule_outcomes(
+        &self,
+        spec: &ExperimentSpec,
+        p: &Prepared,
+        cnn: &Cnn,
+        model: &OodModel,
+        judgements: &[(u32, Judgement)],
+        rep: usize,
+    ) -> Result<Vec<RuleOutcome>, NoveltyError> {
+        let alpha = spec.calibration.unwrap_or(DEFAULT_ALPHA);
+        let rep_seed = crate::seeds::episode_seed(spec.seed, rep as u64);
+        let classes = p.known_idx.len();
+        let dev_out = cnn.outputs(&p.dev)?;
+        let dev_scores = model.scores(&dev_out.embeddings, &dev_out.logits, classes);
+        let scores: Vec<[Vec<f64>; 4]> = self
+            .standardized
+            .iter()
+            .map(|o| model.scores(&o.embeddings, &o.logits, classes))
+            .collect();
+        let params = spec.protocol.params(spec.threshold);
+        let floor = self.floor(spec, p);
+        let known: Vec<&[f32]> = p
+            .known_idx
+            .iter()
+            .map(|&k| rows(self.test_embeddings(k), HIDDEN, batch_range(spec, p, k)))
+            .collect();
+        let outcome = |rule: DecisionRule| {
+            let mut rng = calibration_rng(rep_seed, rule);
+            match rule.score_index() {
+                None => {
+                    let values = d_calibration_values(&known, HIDDEN, &params, &floor, &mut rng);
+                    let t = quantile_threshold(&values, alpha);
+                    RuleOutcome {
+                        threshold: t,
+                        statistic: judgements.iter().map(|(_, j)| j.dissimilarity).collect(),
+                        novel: judgements.iter().map(|(_, j)| j.novel_at(t)).collect(),
+                    }
+                }
+                Some(k) => {
+                    let per_class: Vec<Vec<f64>> = dev_scores[k]
+                        .chunks(DEV_EPISODES)
+                        .map(<[f64]>::to_vec)
+                        .collect();
+                    let t =
+                        quantile_threshold(&score_calibration_values(&per_class, &mut rng), alpha);
+                    let statistic: Vec<f64> = scores
+                        .iter()
+                        .enumerate()
+                        .map(|(o, s)| mean(&s[k][batch_range(spec, p, o)]))
+                        .collect();
+                    RuleOutcome {
+                        threshold: t,
+                        novel: statistic.iter().map(|&v| v > t).collect(),
+                        statistic,
+                    }
+                }
+            }
+        };
+        Ok(DecisionRule::ALL.into_iter().map(outcome).collect())
+    }
+
     /// Every episode's test embedding, for the embeddings file and the panels' scatter.
     fn embedding_rows(&self, p: &Prepared, rep: usize) -> Vec<EmbeddingRow> {
         (0..p.encoded.len())
@@ -332,6 +424,33 @@ impl RepOutputs {
                     })
             })
             .collect()
+    }
+}
+
+/// The experiment's own verdicts: its rule's calibrated ones with a calibration, else its
+/// rule's statistic against the fixed T (for the paper's rule exactly the judgements').
+fn own_verdict(
+    spec: &ExperimentSpec,
+    judgements: &[(u32, Judgement)],
+    rules: &[RuleOutcome],
+) -> RuleOutcome {
+    let i = DecisionRule::ALL
+        .iter()
+        .position(|r| *r == spec.rule)
+        .unwrap_or(0);
+    let calibrated = &rules[i];
+    if spec.calibration.is_some() {
+        return calibrated.clone();
+    }
+    let t = spec.threshold;
+    let novel = match spec.rule.score_index() {
+        None => judgements.iter().map(|(_, j)| j.novel).collect(),
+        Some(_) => calibrated.statistic.iter().map(|&v| v > t).collect(),
+    };
+    RuleOutcome {
+        threshold: t,
+        statistic: calibrated.statistic.clone(),
+        novel,
     }
 }
 
@@ -378,10 +497,11 @@ pub(super) fn rep_report<'a>(
         .iter()
         .zip(&r.judgements)
         .zip(&p.truth)
-        .map(|((o, (s, j)), truth)| RepVerdict {
+        .zip(&r.verdict.novel)
+        .map(|(((o, (s, j)), truth), &novel)| RepVerdict {
             object: o.name.clone(),
             most_similar: classes[*s as usize].clone(),
-            novel: j.novel,
+            novel,
             truth: *truth,
             dissimilarity: j.dissimilarity,
         })

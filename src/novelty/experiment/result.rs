@@ -23,6 +23,9 @@ pub struct CandidateResult {
     pub dissimilarity: Vec<f64>,
     /// OR per repetition (`null` in JSON where infinite).
     pub outlier_ratio: Vec<f64>,
+    /// The value the experiment's rule compared with T, per repetition: D for the paper's
+    /// rule, the batch's mean score for the others.
+    pub statistic: Vec<f64>,
     /// Most similar known class per repetition.
     pub most_similar: Vec<String>,
 }
@@ -34,6 +37,34 @@ pub struct OodResult {
     pub auroc: Option<f64>,
     /// Mean FPR at 95% TPR.
     pub fpr95: Option<f64>,
+}
+
+/// How a calibrated threshold was found, and what it came to.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CalibrationResult {
+    /// The share of known pseudo-batches T may call novel.
+    pub alpha: f64,
+    /// How the known pseudo-batches were drawn.
+    pub method: String,
+    /// T in each repetition (`null` in JSON where infinite: more than `alpha` of the
+    /// pseudo-batches were novel whatever T).
+    pub threshold_per_rep: Vec<f64>,
+}
+
+/// One decision rule's verdicts at its calibrated threshold, over the repetitions: every
+/// experiment reports every rule, so that they compare on the same classifiers.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RuleResult {
+    /// The rule.
+    pub rule: DecisionRule,
+    /// Its calibration.
+    pub calibration: CalibrationResult,
+    /// Mean accuracy over the scored candidates.
+    pub mean_accuracy: f64,
+    /// Wilson 95% interval of the scored candidates' pooled verdicts.
+    pub ci95: [f64; 2],
+    /// Accuracy per candidate, in dataset order.
+    pub accuracy: Vec<(String, f64)>,
 }
 
 /// Dev-test confusion matrix summed over repetitions (rows: true class, columns: predicted).
@@ -56,8 +87,14 @@ pub struct ExperimentResult {
     pub features: FeatureSet,
     /// Repetitions.
     pub reps: usize,
-    /// Threshold T.
+    /// Threshold T: the fixed one, or the mean of the calibrated ones.
     pub threshold: f64,
+    /// How T was calibrated (`None`: fixed).
+    pub calibration: Option<CalibrationResult>,
+    /// The rule that decided the verdicts.
+    pub rule: DecisionRule,
+    /// Every rule at its calibrated threshold, in [`DecisionRule::ALL`] order.
+    pub rules: Vec<RuleResult>,
     /// Protocol.
     pub protocol: Protocol,
     /// Batch policy.
@@ -147,7 +184,7 @@ pub(super) fn candidate_results(
         .enumerate()
         .map(|(o, obj)| {
             let js: Vec<&(u32, Judgement)> = outcomes.iter().map(|r| &r.judgements[o]).collect();
-            let verdicts: Vec<bool> = js.iter().map(|(_, j)| j.novel).collect();
+            let verdicts: Vec<bool> = outcomes.iter().map(|r| r.verdict.novel[o]).collect();
             let truth = p.truth[o];
             let correct = verdicts
                 .iter()
@@ -162,10 +199,68 @@ pub(super) fn candidate_results(
                 verdicts,
                 dissimilarity: js.iter().map(|(_, j)| j.dissimilarity).collect(),
                 outlier_ratio: js.iter().map(|(_, j)| j.outlier_ratio).collect(),
+                statistic: outcomes.iter().map(|r| r.verdict.statistic[o]).collect(),
                 most_similar: js
                     .iter()
                     .map(|(s, _)| classes[*s as usize].clone())
                     .collect(),
+            }
+        })
+        .collect()
+}
+
+/// Accuracy per object of one rule's verdicts over the repetitions (`novel[rep][object]`),
+/// their mean over `scored` and the Wilson interval of the scored ones pooled.
+fn rule_accuracy(
+    ds: &Dataset,
+    p: &Prepared,
+    novel: &[&[bool]],
+    scored: &[String],
+) -> (Vec<(String, f64)>, f64, [f64; 2]) {
+    let (mut right, mut total) = (0, 0);
+    let mut per = Vec::new();
+    for (o, obj) in ds.objects.iter().enumerate() {
+        let truth = p.truth[o] == Truth::Novel;
+        let r = novel.iter().filter(|v| v[o] == truth).count();
+        if scored.contains(&obj.name) {
+            right += r;
+            total += novel.len();
+        }
+        per.push((obj.name.clone(), r as f64 / novel.len().max(1) as f64));
+    }
+    let accs: Vec<f64> = per
+        .iter()
+        .filter(|(n, _)| scored.contains(n))
+        .map(|x| x.1)
+        .collect();
+    let (lo, hi) = wilson_ci95(right, total);
+    (per, mean(&accs), [lo, hi])
+}
+
+/// Every rule's results at its calibrated threshold.
+pub(super) fn rule_results(
+    ds: &Dataset,
+    p: &Prepared,
+    outcomes: &[RepOutcome],
+    alpha: f64,
+    scored: &[String],
+) -> Vec<RuleResult> {
+    DecisionRule::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, &rule)| {
+            let novel: Vec<&[bool]> = outcomes.iter().map(|r| &r.rules[i].novel[..]).collect();
+            let (accuracy, mean_accuracy, ci95) = rule_accuracy(ds, p, &novel, scored);
+            RuleResult {
+                rule,
+                calibration: CalibrationResult {
+                    alpha,
+                    method: rule.calibration_method().to_owned(),
+                    threshold_per_rep: outcomes.iter().map(|r| r.rules[i].threshold).collect(),
+                },
+                mean_accuracy,
+                ci95,
+                accuracy,
             }
         })
         .collect()

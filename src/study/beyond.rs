@@ -1,0 +1,197 @@
+//! The report's "Beyond the paper" section: every experiment's classifiers judged by each
+//! decision rule at a threshold calibrated on the known classes alone, beside the paper's
+//! fixed T, and the calibrated T of D against the threshold sweep's best; with its figure.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use plotters::prelude::*;
+
+use super::outputs::Outputs;
+use super::summary::{DatasetSummary, ExperimentSummary};
+use super::svg::{Area, Drawn, colour, legend};
+use crate::analysis::stats::mean;
+use crate::novelty::rule::DecisionRule;
+
+/// A column: its heading, and what it reads from an experiment's summary (mean accuracy
+/// and interval).
+type Column = (
+    String,
+    Box<dyn Fn(&ExperimentSummary) -> Option<(f64, [f64; 2])>>,
+);
+
+/// The columns of the section's table and figure: D at the study's fixed T, then every
+/// rule at its calibrated T.
+fn columns(fixed_t: f64) -> Vec<Column> {
+    let mut cols: Vec<Column> = vec![(
+        format!("D, T = {fixed_t}"),
+        Box::new(|e: &ExperimentSummary| Some((e.mean_accuracy, e.ci95))),
+    )];
+    for rule in DecisionRule::ALL {
+        let label = match rule {
+            DecisionRule::Paper => "D, calibrated".to_owned(),
+            r => format!("{r}, calibrated"),
+        };
+        cols.push((
+            label,
+            Box::new(move |e: &ExperimentSummary| {
+                e.rules.get(rule.name()).map(|r| (r.mean_accuracy, r.ci95))
+            }),
+        ));
+    }
+    cols
+}
+
+/// The section, for every dataset of the study.
+pub(super) fn section(m: &mut String, o: &Outputs) {
+    let s = &o.summary;
+    let alpha = s
+        .datasets
+        .values()
+        .flat_map(|d| d.experiments.values())
+        .flat_map(|e| e.rules.values())
+        .map(|r| r.alpha)
+        .next();
+    let Some(alpha) = alpha else {
+        return;
+    };
+    let _ = writeln!(
+        m,
+        "## Beyond the paper: decision rules and a calibrated threshold\n"
+    );
+    let _ = writeln!(
+        m,
+        "Each experiment's classifiers also judge every candidate by four standard OOD statistics of its batch (mean Mahalanobis distance, kNN distance, energy, minus the maximum softmax probability), and by D, each against a threshold calibrated on the known classes alone: the smallest T that at most {alpha} of the pseudo-batches drawn from the known classes exceed (D: a random half of a known class's batch against the other half; the scores: a known class's dev-test episodes drawn with replacement). No candidate enters a calibration. `stackplay novelty --rule R --threshold auto:{alpha}` runs any of them. Mean accuracy over {} with 95% intervals:\n",
+        o.suite.file.scored.join(", ")
+    );
+    for (name, d) in &s.datasets {
+        table(m, name, d, s.threshold);
+        calibrated_t(m, name, d, s.threshold, s.threshold_sweep.get(name));
+    }
+}
+
+fn table(m: &mut String, name: &str, d: &DatasetSummary, fixed_t: f64) {
+    let cols = columns(fixed_t);
+    let heads: Vec<&str> = cols.iter().map(|c| c.0.as_str()).collect();
+    let _ = writeln!(m, "`{name}`:\n\n| exp | {} |", heads.join(" | "));
+    let _ = writeln!(m, "|---|{}", "---|".repeat(cols.len()));
+    for (exp, e) in &d.experiments {
+        let cells: Vec<String> = cols
+            .iter()
+            .map(|(_, get)| {
+                get(e).map_or_else(
+                    || "-".to_owned(),
+                    |(a, ci)| format!("{a:.2} [{:.2}, {:.2}]", ci[0], ci[1]),
+                )
+            })
+            .collect();
+        let _ = writeln!(m, "| {exp} | {} |", cells.join(" | "));
+    }
+    let means: Vec<String> = cols
+        .iter()
+        .map(|(_, get)| {
+            let v: Vec<f64> = d
+                .experiments
+                .values()
+                .filter_map(|e| get(e).map(|x| x.0))
+                .collect();
+            format!("{:.2}", mean(&v))
+        })
+        .collect();
+    let _ = writeln!(m, "| mean | {} |\n", means.join(" | "));
+}
+
+/// The calibrated T of D over the experiments, beside the fixed T and the sweep's best.
+fn calibrated_t(
+    m: &mut String,
+    name: &str,
+    d: &DatasetSummary,
+    fixed_t: f64,
+    sweep: Option<&BTreeMap<String, Vec<[f64; 2]>>>,
+) {
+    let ts: Vec<Option<f64>> = d
+        .experiments
+        .values()
+        .filter_map(|e| e.rules.get(DecisionRule::Paper.name()).map(|r| r.threshold))
+        .collect();
+    let finite: Vec<f64> = ts.iter().flatten().copied().collect();
+    let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let best = sweep.and_then(super::report::sweep_best);
+    let mut line = format!("`{name}`: the calibrated T of D (mean over repetitions) ");
+    if finite.is_empty() {
+        line.push_str("was infinite in every experiment");
+    } else {
+        let _ = write!(line, "ranges from {lo:.1} to {hi:.1} over the experiments");
+        if finite.len() < ts.len() {
+            let _ = write!(line, " ({} infinite)", ts.len() - finite.len());
+        }
+    }
+    let _ = write!(line, "; the paper's T is {fixed_t}");
+    if let Some((bt, bv)) = best {
+        let _ = write!(
+            line,
+            ", and the sweep's best T {bt} (mean accuracy {bv:.2})"
+        );
+    }
+    let _ = writeln!(m, "{line}.\n");
+}
+
+/// Mean accuracy of every experiment under each column, grouped by experiment.
+pub(super) fn rule_bars(a: &Area, d: &DatasetSummary, fixed_t: f64, name: &str) -> Drawn {
+    let cols = columns(fixed_t);
+    let exps: Vec<&String> = d.experiments.keys().collect();
+    let mut chart = ChartBuilder::on(a)
+        .caption(format!("decision rules, {name}"), ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0f64..exps.len().max(1) as f64, 0f64..1.45f64)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(2 * exps.len() + 1)
+        .x_label_formatter(&|v| {
+            let i = v.floor() as usize;
+            if (v - v.floor() - 0.5).abs() < 1e-6 && i < exps.len() {
+                exps[i].clone()
+            } else {
+                String::new()
+            }
+        })
+        .x_desc("experiment")
+        .y_desc("mean accuracy")
+        .draw()?;
+    let width = 0.8 / cols.len() as f64;
+    for (k, (label, get)) in cols.iter().enumerate() {
+        let c = colour(k);
+        let mut bars = Vec::new();
+        let mut errs = Vec::new();
+        for (g, e) in d.experiments.values().enumerate() {
+            let Some((acc, ci)) = get(e) else {
+                continue;
+            };
+            let x0 = g as f64 + 0.1 + width * k as f64;
+            bars.push(Rectangle::new(
+                [(x0, 0.0), (x0 + 0.95 * width, acc)],
+                c.filled(),
+            ));
+            let xm = x0 + 0.475 * width;
+            errs.push(ErrorBar::new_vertical(
+                xm,
+                ci[0],
+                acc,
+                ci[1],
+                BLACK.stroke_width(1),
+                4,
+            ));
+        }
+        chart
+            .draw_series(bars)?
+            .label(label.clone())
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
+        chart.draw_series(errs)?;
+    }
+    // above the bars, which reach at most 1
+    legend(&mut chart, SeriesLabelPosition::UpperMiddle)
+}
