@@ -35,6 +35,9 @@ enum Command {
     Cca(cli::novelty::CcaArgs),
     /// Train the classifier and judge every object: one experiment, or `--suite paper`.
     Novelty(cli::novelty::NoveltyArgs),
+    /// The classifier meets candidates one at a time and learns each class it finds (the
+    /// paper's future work): per order, each verdict and what the classifier kept.
+    Curriculum(cli::curriculum::CurriculumArgs),
     /// How each object behaves, and how far that is from a reference dataset's behaviour.
     Fingerprint(cli::novelty::FingerprintArgs),
     /// The whole study: train, evaluate, CCA, experiments A-H, a report with the paper's
@@ -84,6 +87,7 @@ fn main() -> std::process::ExitCode {
         Command::ExportVoxsim(a) => cli::novelty::run_export_voxsim(&a),
         Command::Cca(a) => cli::novelty::run_cca(&a),
         Command::Novelty(a) => cli::novelty::run_novelty(&a),
+        Command::Curriculum(a) => cli::curriculum::run(&a),
         Command::Fingerprint(a) => cli::novelty::run_fingerprint(&a),
         Command::Paper(a) => cli::paper::paper(a),
         Command::Sweep(c) => cli::sweep::sweep(c),

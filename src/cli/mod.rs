@@ -1,5 +1,6 @@
 //! Command handlers of the binary: parse, call the library, print. No experiment logic here.
 
+pub mod curriculum;
 pub mod gui;
 pub mod learn;
 pub mod novelty;

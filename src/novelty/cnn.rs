@@ -106,6 +106,36 @@ impl Cnn {
         Ok(())
     }
 
+    /// This network with one more class: every weight kept, the output layer grown by a
+    /// column (and a bias) drawn from `seed` with torch's bounds, so the old classes'
+    /// logits and the embeddings are unchanged (a curriculum's new class).
+    pub fn with_one_more_class(&self, seed: u64) -> Result<Self, CnnError> {
+        let old = self.shape;
+        let shape = CnnShape::new(old.input_len, old.channels, old.classes + 1)?;
+        let o = Offsets::new(&shape);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut fresh = Vec::with_capacity(HIDDEN + 1);
+        torch_uniform(&mut rng, HIDDEN + 1, HIDDEN, &mut fresh);
+        let w5 = self.offsets.w5;
+        let mut params = self.params[..w5].to_vec();
+        for (h, row) in self.params[w5..self.offsets.b5]
+            .chunks_exact(old.classes)
+            .enumerate()
+        {
+            params.extend_from_slice(row);
+            params.push(fresh[h]);
+        }
+        params.extend_from_slice(&self.params[self.offsets.b5..]);
+        params.push(fresh[HIDDEN]);
+        debug_assert_eq!(params.len(), o.total);
+        Ok(Self {
+            shape,
+            activation: self.activation,
+            params,
+            offsets: o,
+        })
+    }
+
     /// The values of all parameters, flattened in layer order (to compare two networks).
     pub fn flat_weights(&self) -> Result<Vec<f32>, CnnError> {
         Ok(self.params.clone())

@@ -104,3 +104,40 @@ pub fn imported_voxsim_logs(out: &Path) {
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf8 path")
 }
+
+/// The shipped paper scene.
+pub fn paper_scene() -> stackplay::scene::Scene {
+    stackplay::scene::Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))
+        .expect("scene")
+}
+
+/// `episodes` of the centred policy (sigma 5) on `name` in `scene`, seeded `seed`, as a
+/// dataset object of the object's kind.
+pub fn centred_object(
+    scene: &stackplay::scene::Scene,
+    name: &str,
+    episodes: u32,
+    seed: u64,
+) -> stackplay::dataset::DatasetObject {
+    use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
+    use stackplay::sim::episodes::{EnvHooks, RunSpec, run_episodes};
+    let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
+    let theme = scene.theme(name).expect("object").clone();
+    let run = RunSpec {
+        scene,
+        theme: &theme,
+        seed,
+        hooks: &EnvHooks::none(),
+    };
+    let kind = Scripted::Centred { sigma: 5.0 };
+    let rows = run_episodes(
+        run,
+        episodes,
+        |s| ScriptedPolicy::new(kind, optimum, n, s),
+        &stackplay::observe::Silent,
+    )
+    .expect("run");
+    let mut o = stackplay::dataset::DatasetObject::new(name, theme.type_id, rows);
+    o.kind = theme.kind.clone();
+    o
+}

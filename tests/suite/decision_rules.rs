@@ -1,44 +1,14 @@
 //! Beyond the paper: verdicts from any of the OOD scores, and thresholds calibrated on the
 //! known classes alone (`--rule`, `--threshold auto[:ALPHA]`).
 
-use std::path::Path;
-
-use stackplay::agents::scripted::{Scripted, ScriptedPolicy};
 use stackplay::dataset::encode::FeatureSet;
 use stackplay::dataset::{Dataset, DatasetObject, Provenance};
 use stackplay::novelty::experiment::{
     DecisionRule, ExperimentResult, ExperimentSpec, run_experiment,
 };
 use stackplay::observe::Silent;
-use stackplay::scene::Scene;
-use stackplay::sim::episodes::{EnvHooks, RunSpec, run_episodes};
 
-/// `episodes` of the centred policy (sigma 5) on `name`, seeded `seed`.
-fn object(scene: &Scene, name: &str, episodes: u32, seed: u64) -> DatasetObject {
-    let (optimum, n) = (scene.file.action.optimum(), scene.file.action.n);
-    let theme = scene.theme(name).expect("object").clone();
-    let run = RunSpec {
-        scene,
-        theme: &theme,
-        seed,
-        hooks: &EnvHooks::none(),
-    };
-    let kind = Scripted::Centred { sigma: 5.0 };
-    let rows = run_episodes(
-        run,
-        episodes,
-        |s| ScriptedPolicy::new(kind, optimum, n, s),
-        &Silent,
-    )
-    .expect("run");
-    let mut o = DatasetObject::new(name, theme.type_id, rows);
-    o.kind = theme.kind.clone();
-    o
-}
-
-fn scene() -> Scene {
-    Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron")).expect("scene")
-}
+use crate::common::{centred_object as object, paper_scene as scene};
 
 fn spec(rule: DecisionRule, alpha: Option<f64>) -> ExperimentSpec {
     let mut spec = ExperimentSpec::new(

@@ -13,6 +13,7 @@ mod atomic;
 mod behaviour;
 mod cli;
 mod config_files;
+mod curriculum;
 mod decision_rules;
 mod determinism;
 mod docs_links;

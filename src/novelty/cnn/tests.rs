@@ -279,3 +279,34 @@ fn one_thread_and_two_threads_train_to_the_same_bytes() {
     };
     assert_eq!(train(1), train(2));
 }
+
+#[test]
+fn a_grown_head_keeps_the_embeddings_and_the_old_logits() {
+    let net = Cnn::new(
+        CnnShape::new(190, 19, 2).expect("shape"),
+        Activation::Tanh,
+        4,
+    )
+    .expect("net");
+    let grown = net.with_one_more_class(9).expect("grown");
+    assert_eq!(grown.shape.classes, 3);
+    let x = encoded(5, 190, 3);
+    let (a, b) = (net.outputs(&x).expect("a"), grown.outputs(&x).expect("b"));
+    assert_eq!(a.embeddings, b.embeddings);
+    for (old, new) in a.logits.chunks(2).zip(b.logits.chunks(3)) {
+        assert_eq!(old, &new[..2]);
+        // the new logit is the embedding times the new column plus its bias: a real value
+        assert!(new[2].is_finite() && new[2] != 0.0);
+    }
+    // the new column comes from the seed alone
+    let again = net.with_one_more_class(9).expect("again");
+    assert_eq!(
+        grown.flat_weights().expect("w"),
+        again.flat_weights().expect("w")
+    );
+    let other = net.with_one_more_class(10).expect("other");
+    assert_ne!(
+        grown.flat_weights().expect("w"),
+        other.flat_weights().expect("w")
+    );
+}

@@ -260,25 +260,16 @@ pub(super) fn train_rep(
 ) -> Result<(Cnn, usize), NoveltyError> {
     let seed = crate::seeds::episode_seed(spec.seed, rep as u64);
     let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
-    let cfg = TrainConfig {
+    let training = crate::novelty::training::Training {
+        protocol: spec.protocol,
+        epochs: spec.epochs,
         until_loss: spec.until_loss,
-        ..spec.protocol.train_config(spec.epochs)
+        label: &spec.name,
+        rep,
+        observer,
     };
-    let trace = cnn.train(&p.train, &p.labels, &cfg, seed, |epoch, loss| {
-        observer.report(&Report::CnnEpoch {
-            experiment: &spec.name,
-            rep,
-            epoch,
-            epochs: spec.epochs,
-            loss,
-            units: if cfg.stops_at(loss) {
-                spec.epochs - epoch
-            } else {
-                1
-            },
-        })
-    })?;
-    Ok((cnn, trace.len()))
+    let epochs = training.run(&mut cnn, &p.train, &p.labels, seed)?;
+    Ok((cnn, epochs))
 }
 
 /// One repetition's classifier outputs on every object: of the standardized inputs (votes,
