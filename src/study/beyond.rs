@@ -195,3 +195,100 @@ pub(super) fn rule_bars(a: &Area, d: &DatasetSummary, fixed_t: f64, name: &str) 
     // above the bars, which reach at most 1
     legend(&mut chart, SeriesLabelPosition::UpperMiddle)
 }
+
+/// The curriculum's section: per dataset and strategy, each order's verdicts and the
+/// forgetting, and each candidate's accuracy by its place in the order.
+pub(super) fn curriculum_section(m: &mut String, o: &Outputs) {
+    let s = &o.summary;
+    let Some(c) = o
+        .study_curriculum
+        .as_ref()
+        .filter(|_| !s.curricula.is_empty())
+    else {
+        return;
+    };
+    let _ = writeln!(m, "## Beyond the paper: a curriculum\n");
+    let _ = writeln!(
+        m,
+        "Starting from {} as known classes, the classifier meets {} in every order. A batch judged novel becomes a class (`finetune`: the head grows by one and training goes on; `retrain`: a fresh network on every class), one judged known joins the class it voted for; then the network trains on the classes as they stand. {} repetitions per order, T = {}; forgetting is the start classes' held-out accuracy lost from the first stage to the last. `stackplay curriculum --start {} --order all` runs it.\n",
+        c.start.join(", "),
+        c.candidates.join(", "),
+        s.curricula
+            .values()
+            .flat_map(|per| per.values())
+            .find_map(|orders| orders.first())
+            .map_or(0, |o| o.reps),
+        s.threshold,
+        c.start.join(",")
+    );
+    for (name, per) in &s.curricula {
+        for (strategy, orders) in per {
+            orders_table(m, name, strategy, orders);
+            by_position(m, &c.candidates, orders);
+        }
+    }
+}
+
+fn orders_table(
+    m: &mut String,
+    name: &str,
+    strategy: &str,
+    orders: &[super::summary::OrderSummary],
+) {
+    let _ = writeln!(
+        m,
+        "`{name}`, {strategy}:\n\n| order | verdicts right [95% CI] | every verdict right | per stage, share right | forgetting |\n|---|---|---|---|---|"
+    );
+    for o in orders {
+        let stages: Vec<String> = o
+            .stages
+            .iter()
+            .map(|st| format!("{} {:.1}", st.candidate, st.accuracy))
+            .collect();
+        let _ = writeln!(
+            m,
+            "| {} | {:.2} [{:.2}, {:.2}] | {:.1} | {} | {:.2} |",
+            o.order.join(" → "),
+            o.accuracy,
+            o.ci95[0],
+            o.ci95[1],
+            o.all_right,
+            stages.join(", "),
+            o.forgetting
+        );
+    }
+    m.push('\n');
+}
+
+/// Each candidate's verdict accuracy by its place in the order (mean over the orders that
+/// put it there): where order matters, the rows differ across their columns.
+fn by_position(m: &mut String, candidates: &[String], orders: &[super::summary::OrderSummary]) {
+    let places: Vec<String> = (1..=candidates.len())
+        .map(|k| format!("place {k}"))
+        .collect();
+    let _ = writeln!(
+        m,
+        "| candidate | {} |\n|---|{}",
+        places.join(" | "),
+        "---|".repeat(places.len())
+    );
+    for cand in candidates {
+        let cells: Vec<String> = (0..candidates.len())
+            .map(|k| {
+                let at: Vec<f64> = orders
+                    .iter()
+                    .filter_map(|o| o.stages.get(k))
+                    .filter(|st| &st.candidate == cand)
+                    .map(|st| st.accuracy)
+                    .collect();
+                if at.is_empty() {
+                    "-".to_owned()
+                } else {
+                    format!("{:.2}", mean(&at))
+                }
+            })
+            .collect();
+        let _ = writeln!(m, "| {cand} | {} |", cells.join(" | "));
+    }
+    m.push('\n');
+}

@@ -20,4 +20,6 @@ pub struct Outputs {
     pub suite: Suite,
     /// The VoxSim dataset's name, with `--voxsim`.
     pub voxsim: Option<String>,
+    /// The study's curriculum, if it has one.
+    pub study_curriculum: Option<super::plan::CurriculumStudy>,
 }

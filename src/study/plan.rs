@@ -140,6 +140,29 @@ pub struct StudyFile {
     pub findings: Vec<FindingSpec>,
     /// The paper's Table 1.
     pub paper_cca: PairTable,
+    /// A curriculum over every order of some candidates, beyond the paper (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curriculum: Option<CurriculumStudy>,
+}
+
+/// The curriculum a study runs, with both strategies, at the study's novelty sizes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurriculumStudy {
+    /// The classes known at the start.
+    pub start: Vec<String>,
+    /// The candidates, met in every order.
+    pub candidates: Vec<String>,
+    /// The datasets (evaluated policies' names) it runs on.
+    pub on: Vec<String>,
+    /// Repetitions of every order with `--quick` (1 unless told; the full study uses its
+    /// novelty repetitions): 2 strategies x n! orders x stages trainings add up.
+    #[serde(default = "one")]
+    pub quick_reps: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 /// A loaded, checked study.
@@ -254,6 +277,18 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
             "sweep",
             "needs positive finite thresholds in ascending order".to_owned(),
         );
+    }
+    if f.curriculum.as_ref().is_some_and(|c| c.quick_reps == 0) {
+        return bad("curriculum.quick_reps", "must be at least 1".to_owned());
+    }
+    let curriculum_on = f.curriculum.iter().flat_map(|c| &c.on);
+    for name in curriculum_on {
+        if !f.policies.iter().any(|p| p.evaluate && &p.name == name) {
+            return bad(
+                "curriculum.on",
+                format!("{name} is not an evaluated policy"),
+            );
+        }
     }
     for name in &f.findings_on {
         if !f.policies.iter().any(|p| p.evaluate && &p.name == name) {

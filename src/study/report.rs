@@ -75,6 +75,7 @@ pub fn markdown(o: &Outputs, figures: &[Figure]) -> String {
     for name in s.datasets.keys() {
         figure(&mut m, figures, &format!("rules-{name}.svg"));
     }
+    super::beyond::curriculum_section(&mut m, o);
     fingerprints(&mut m, o);
     m
 }

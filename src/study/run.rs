@@ -10,8 +10,8 @@ use std::time::Instant;
 use super::outputs::Outputs;
 use super::plan::{PairTable, PolicySpec, Sizes, Study};
 use super::summary::{
-    DatasetSummary, ExperimentSummary, PolicySummary, Summary, average_tables, judge_findings,
-    threshold_sweep,
+    DatasetSummary, ExperimentSummary, OrderSummary, PolicySummary, Summary, average_tables,
+    judge_findings, threshold_sweep,
 };
 use super::{StudyError, figures, report};
 use crate::agents::stacking::{
@@ -22,9 +22,11 @@ use crate::agents::td3::Algorithm;
 use crate::analysis::fingerprint::Fingerprint;
 use crate::dataset::Dataset;
 use crate::dataset::encode::FeatureSet;
+use crate::novelty::curriculum::{CurriculumSpec, Strategy, all_orders, run_curriculum};
 use crate::novelty::experiment::{
     ExperimentResult, ExperimentSpec, NoveltyError, Protocol, run_experiments,
 };
+use crate::novelty::rule::ThresholdChoice;
 use crate::novelty::suite::Suite;
 use crate::observe::{Observer, Report};
 use crate::recording::{Context, Recorder};
@@ -262,6 +264,7 @@ fn stages(
         })
         .collect();
     let (findings, findings_per_dataset) = findings(study, &results);
+    let curricula = curricula(study, opts, sz, &datasets, observer)?;
     let summary = Summary {
         seconds: 0.0,
         stage_seconds: Vec::new(),
@@ -278,6 +281,7 @@ fn stages(
         threshold_sweep,
         findings,
         findings_per_dataset,
+        curricula,
         fingerprints,
     };
     stage(observer, "report", 1)?;
@@ -288,6 +292,7 @@ fn stages(
         results,
         suite,
         voxsim: voxsim.map(|v| v.0),
+        study_curriculum: study.file.curriculum.clone(),
     };
     let figs = figures::draw_all(&outputs, &dir.join("figures"))?;
     outputs.summary.seconds = started.elapsed().as_secs_f64();
@@ -490,6 +495,55 @@ fn novelty(
         experiments,
     };
     Ok((summary, results))
+}
+
+/// Per dataset and strategy, the study's curriculum over every order of its candidates
+/// (at the study's protocol and novelty sizes); none without a `curriculum`.
+fn curricula(
+    study: &Study,
+    opts: &StudyOptions,
+    sz: Sizes,
+    datasets: &[(String, Dataset)],
+    observer: &dyn Observer,
+) -> Result<BTreeMap<String, BTreeMap<String, Vec<OrderSummary>>>, StudyError> {
+    let mut out = BTreeMap::new();
+    let Some(c) = &study.file.curriculum else {
+        return Ok(out);
+    };
+    for (name, ds) in datasets.iter().filter(|(n, _)| c.on.contains(n)) {
+        let mut per = BTreeMap::new();
+        for strategy in Strategy::ALL {
+            let spec = CurriculumSpec {
+                start: c.start.clone(),
+                orders: all_orders(&c.candidates),
+                strategy,
+                features: FeatureSet::All,
+                protocol: study.file.protocol,
+                threshold: ThresholdChoice::Fixed(study.file.threshold),
+                reps: if opts.quick { c.quick_reps } else { sz.reps },
+                seed: opts.seed,
+                epochs: sz.epochs,
+                until_loss: sz.until_loss,
+                threads: 0,
+            };
+            let units = crate::novelty::curriculum::total_epochs(&spec);
+            stage(
+                observer,
+                &format!("curriculum {name} {}", strategy.name()),
+                units,
+            )?;
+            let r = run_curriculum(ds, &spec, observer).map_err(|e| match e {
+                NoveltyError::Stopped => StudyError::Stopped,
+                other => StudyError::Novelty(other),
+            })?;
+            per.insert(
+                strategy.name().to_owned(),
+                r.orders.iter().map(OrderSummary::of).collect(),
+            );
+        }
+        out.insert(name.clone(), per);
+    }
+    Ok(out)
 }
 
 fn findings(

@@ -193,9 +193,45 @@ pub struct Summary {
     pub findings: BTreeMap<String, bool>,
     /// Each finding on each dataset, for comparison (the VoxSim logs' included).
     pub findings_per_dataset: BTreeMap<String, BTreeMap<String, bool>>,
+    /// Per dataset and strategy, the curriculum's orders (with a `curriculum` in the study).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub curricula: BTreeMap<String, BTreeMap<String, Vec<OrderSummary>>>,
     /// Our datasets' behavioural fingerprints against the VoxSim logs (with `--voxsim`).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub fingerprints: BTreeMap<String, Fingerprint>,
+}
+
+/// One order of a curriculum over its repetitions.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OrderSummary {
+    /// The candidates in order.
+    pub order: Vec<String>,
+    /// Share of the order's verdicts that were right, and its Wilson 95% interval.
+    pub accuracy: f64,
+    pub ci95: [f64; 2],
+    /// Share of repetitions with every verdict right.
+    pub all_right: f64,
+    /// Repetitions of the order.
+    pub reps: usize,
+    /// The start classes' held-out accuracy lost from the first stage to the last.
+    pub forgetting: f64,
+    /// Per stage: verdict accuracy, interval and held-out accuracy after it.
+    pub stages: Vec<crate::novelty::curriculum::StageSummary>,
+}
+
+impl OrderSummary {
+    /// The summary of one order's result (its repetitions left out).
+    pub fn of(o: &crate::novelty::curriculum::OrderResult) -> Self {
+        Self {
+            order: o.order.clone(),
+            accuracy: o.accuracy,
+            ci95: o.ci95,
+            all_right: o.all_right,
+            reps: o.reps.len(),
+            forgetting: o.forgetting,
+            stages: o.stages.clone(),
+        }
+    }
 }
 
 /// The accuracies of `object` as a candidate of truth `truth`, with the feature set of

@@ -234,10 +234,42 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
             v["datasets"]["imprecise"]
         );
     }
+    // the curriculum: every order of the three candidates, with both strategies
+    for strategy in ["finetune", "retrain"] {
+        let orders = v["curricula"]["imprecise"][strategy]
+            .as_array()
+            .expect("curriculum orders");
+        assert_eq!(orders.len(), 6, "{strategy}");
+        for o in orders {
+            let stages = o["stages"].as_array().expect("stages");
+            assert_eq!(stages.len(), 3);
+            let names: Vec<&str> = stages
+                .iter()
+                .map(|st| st["candidate"].as_str().expect("candidate"))
+                .collect();
+            let order: Vec<&str> = o["order"]
+                .as_array()
+                .expect("order")
+                .iter()
+                .map(|x| x.as_str().expect("name"))
+                .collect();
+            assert_eq!(names, order);
+            // the small cube is a cube, known wherever it comes
+            let small = stages
+                .iter()
+                .find(|st| st["candidate"] == "small_cube")
+                .expect("small cube");
+            assert_eq!(small["truth"], "known");
+        }
+    }
     let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
     assert!(
         report.contains("## Beyond the paper: decision rules and a calibrated threshold"),
         "the rules' section is missing"
+    );
+    assert!(
+        report.contains("## Beyond the paper: a curriculum"),
+        "the curriculum's section is missing"
     );
     check_figures(&dir, &report);
 }
