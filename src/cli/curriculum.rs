@@ -66,6 +66,8 @@ pub struct CurriculumArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    #[command(flatten)]
+    pub rerun: super::RerunArgs,
 }
 
 /// Runs the curriculum and prints (or writes) its results.
@@ -87,6 +89,7 @@ pub fn run(args: &CurriculumArgs) -> Result<()> {
         threads: args.threads,
     };
     spec.validate(&ds)?;
+    let recorder = args.rerun.open("stackplay curriculum")?;
     let stop = stackplay::observe::StopSignal::ctrl_c()?;
     let bar = super::Bar::new(
         total_epochs(&spec),
@@ -94,9 +97,13 @@ pub fn run(args: &CurriculumArgs) -> Result<()> {
         "curriculum",
         super::Count::Epochs,
     );
-    let observers = stackplay::observe::Observers(vec![&bar, &stop]);
+    let mut observers = stackplay::observe::Observers(vec![&bar, &stop]);
+    if let Some(r) = &recorder {
+        observers.0.push(r);
+    }
     let result = run_curriculum(&ds, &spec, &observers)?;
     bar.bar.finish_and_clear();
+    super::finish_recording(recorder)?;
     let json = serde_json::to_string_pretty(&result)?;
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)?;

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::dataset::record::EpisodeRecord;
 
 pub mod reports;
-pub use reports::{RepReport, StepInfo};
+pub use reports::{RepReport, StageReport, StepInfo};
 
 /// What long work reports, as it happens.
 #[derive(Debug, Clone, Copy)]
@@ -49,6 +49,8 @@ pub enum Report<'a> {
     },
     /// A novelty repetition finished: its verdicts and embeddings.
     NoveltyRep(&'a RepReport<'a>),
+    /// A curriculum's stage finished (or its start classes were learnt).
+    CurriculumStage(&'a StageReport<'a>),
     /// A stage of a longer job began (`stackplay paper`): its name and its units of work
     /// (training steps, attempts or classifier epochs, reported as they are done).
     Stage {

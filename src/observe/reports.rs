@@ -92,3 +92,23 @@ pub struct RepReport<'a> {
     /// Embeddings of every object's test batch.
     pub embeddings: &'a [EmbeddingRow],
 }
+
+/// One stage of a curriculum's repetition, for recorders: what was judged, and the
+/// embeddings the network gives every object met so far after the stage's training.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageReport<'a> {
+    /// The order, its candidates joined by `-`.
+    pub order: &'a str,
+    /// Repetition index.
+    pub rep: usize,
+    /// 0 for the start classes, then 1, 2, .. per candidate.
+    pub stage: usize,
+    /// Object names in dataset order (the embedding rows index them).
+    pub objects: &'a [String],
+    /// The start classes' objects.
+    pub start: &'a [String],
+    /// The verdict in words (`None` at stage 0).
+    pub verdict: Option<String>,
+    /// The test embeddings of every object met so far.
+    pub embeddings: Vec<EmbeddingRow>,
+}

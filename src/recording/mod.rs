@@ -22,7 +22,7 @@ use warn::logged;
 use crate::analysis::pca;
 use crate::dataset::Dataset;
 use crate::novelty::experiment::{ExperimentResult, RepReport};
-use crate::observe::{Observer, Report};
+use crate::observe::{Observer, Report, StageReport};
 use crate::sim::episodes::{EnvHook, EnvHooks, EnvKey};
 
 /// Where the environments of a run came from, which decides where their figures go.
@@ -406,6 +406,32 @@ impl Recorder {
         Ok(warnings)
     }
 
+    /// A curriculum stage on the `stage` timeline: the embeddings of every object met so
+    /// far (start classes large) and the verdict.
+    fn log_stage(&self, r: &StageReport<'_>) {
+        let rec = &self.inner.rec;
+        let base = format!("curriculum/{}/rep{}", r.order, r.rep);
+        let flat: Vec<f32> = r
+            .embeddings
+            .iter()
+            .flat_map(|e| e.values.iter().copied())
+            .collect();
+        let dim = r.embeddings.first().map_or(0, |e| e.values.len());
+        let xyz = pca::project(&flat, dim, 3);
+        rec.reset_time();
+        rec.set_time_sequence("stage", r.stage as i64);
+        logged(rec.log(
+            format!("{base}/embeddings"),
+            &shapes::points_of(&r.embeddings, r.objects, r.start, &xyz),
+        ));
+        if let Some(text) = &r.verdict {
+            logged(rec.log(
+                format!("{base}/verdicts"),
+                &rerun::TextLog::new(text.as_str()),
+            ));
+        }
+    }
+
     fn log_rep(&self, r: &RepReport<'_>) {
         let rec = &self.inner.rec;
         let base = format!("novelty/{}/rep{}", r.experiment, r.rep);
@@ -461,6 +487,7 @@ impl Observer for Recorder {
     fn report(&self, report: &Report<'_>) {
         match report {
             Report::NoveltyRep(r) => self.log_rep(r),
+            Report::CurriculumStage(r) => self.log_stage(r),
             Report::CnnEpoch {
                 experiment,
                 rep,

@@ -5,7 +5,7 @@ use super::warn::logged;
 use bevy::prelude::{Quat, Transform, Vec3};
 use rerun::RecordingStream;
 
-use crate::novelty::experiment::RepReport;
+use crate::novelty::experiment::{EmbeddingRow, RepReport};
 use crate::objects::{ObjectDef, Shape};
 
 fn rgba(c: [f32; 3]) -> rerun::Rgba32 {
@@ -165,19 +165,30 @@ pub(super) fn annotations(names: &[String]) -> rerun::AnnotationContext {
 /// A repetition's embeddings (3 PCA components) as points, coloured and labelled by class:
 /// known classes large, candidates small.
 pub(super) fn embedding_points(r: &RepReport<'_>, xyz: &[f32]) -> rerun::Points3D {
+    points_of(r.embeddings, &r.objects, &r.classes, xyz)
+}
+
+/// `embeddings` (their 3 PCA components `xyz`) as points coloured and labelled by object
+/// (`objects` names them): those of `known` large, the others small.
+pub(super) fn points_of(
+    embeddings: &[EmbeddingRow],
+    objects: &[String],
+    known: &[String],
+    xyz: &[f32],
+) -> rerun::Points3D {
     let positions: Vec<[f32; 3]> = xyz.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
-    let known = |o: usize| r.classes.contains(&r.objects[o]);
+    let big = |o: usize| known.contains(&objects[o]);
     rerun::Points3D::new(positions)
-        .with_class_ids(r.embeddings.iter().map(|e| e.object as u16))
+        .with_class_ids(embeddings.iter().map(|e| e.object as u16))
         .with_radii(
-            r.embeddings
+            embeddings
                 .iter()
-                .map(|e| if known(e.object) { 0.08 } else { 0.04 }),
+                .map(|e| if big(e.object) { 0.08 } else { 0.04 }),
         )
         .with_labels(
-            r.embeddings
+            embeddings
                 .iter()
-                .map(|e| format!("{} ep {}", r.objects[e.object], e.episode)),
+                .map(|e| format!("{} ep {}", objects[e.object], e.episode)),
         )
         .with_show_labels(false)
 }

@@ -266,6 +266,39 @@ fn a_training_recording_holds_its_curves_and_attempts_and_novelty_its_embeddings
     assert_eq!(n.rows("novelty/A/verdicts"), 3, "a verdict per object");
     assert_eq!(n.rows("novelty/A/rep0/loss"), 20, "a loss per epoch");
     n.assert_blueprint();
+
+    // A curriculum on the same dataset: each stage's embeddings on the `stage` timeline.
+    let crrd = dir.join("curriculum.rrd");
+    ok(&[
+        "curriculum",
+        "--dataset",
+        s(&ds),
+        "--start",
+        "cube,sphere",
+        "--order",
+        "cylinder",
+        "--reps",
+        "1",
+        "--epochs",
+        "20",
+        "--protocol",
+        "paper",
+        "--quiet",
+        "--rerun",
+        s(&crrd),
+    ]);
+    let c = Loaded::read(&crrd);
+    c.assert_has(&[
+        "curriculum/cylinder/rep0/embeddings",
+        "curriculum/cylinder/rep0/verdicts",
+    ]);
+    c.assert_timelines(&["stage"]);
+    assert_eq!(
+        c.rows("curriculum/cylinder/rep0/embeddings"),
+        2,
+        "the start and the one stage"
+    );
+    assert_eq!(c.rows("curriculum/cylinder/rep0/verdicts"), 1);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -14,7 +14,8 @@ use crate::novelty::rule::{
     DecisionRule, ThresholdChoice, calibration_rng, d_calibration_values, quantile_threshold,
 };
 use crate::novelty::training::Training;
-use crate::observe::Observer;
+use crate::observe::reports::EmbeddingRow;
+use crate::observe::{Observer, Report, StageReport};
 use crate::seeds::episode_seed;
 
 /// Every object's encoded episodes (raw and standardized on the start classes' training
@@ -237,6 +238,46 @@ fn judge_candidate(
     })
 }
 
+/// Reports a stage to the observer: the verdict and the test embeddings of the objects
+/// `met` so far, from `cnn` after the stage's training.
+fn report_stage(
+    p: &Prepared,
+    spec: &CurriculumSpec,
+    training: &Training,
+    (stage, cnn, met): (usize, &Cnn, &[usize]),
+    verdict: Option<String>,
+) -> Result<(), NoveltyError> {
+    let mut embeddings = Vec::new();
+    for &o in met {
+        let inputs = if spec.protocol.embeddings_from_raw() {
+            &p.raw[o]
+        } else {
+            &p.standardized[o]
+        };
+        let e = cnn.outputs(inputs)?.embeddings;
+        for (i, v) in e.chunks(HIDDEN).enumerate() {
+            embeddings.push(EmbeddingRow {
+                repetition: training.rep,
+                object: o,
+                episode: inputs.episodes[i],
+                values: v.to_vec(),
+            });
+        }
+    }
+    training
+        .observer
+        .report(&Report::CurriculumStage(&StageReport {
+            order: training.label,
+            rep: training.rep,
+            stage,
+            objects: &p.names,
+            start: &spec.start,
+            verdict,
+            embeddings,
+        }));
+    Ok(())
+}
+
 /// The name of a class: its objects joined by `+`.
 fn class_name(p: &Prepared, objs: &[usize]) -> String {
     let names: Vec<&str> = objs.iter().map(|&o| p.names[o].as_str()).collect();
@@ -255,7 +296,7 @@ pub(super) fn run_order(
     let start: Vec<usize> = spec.start.iter().map(index).collect();
     let mut classes: Classes = start.iter().map(|&o| vec![o]).collect();
     let rep_seed = episode_seed(spec.seed, rep as u64);
-    let label = format!("order {}", spec.orders[order].join(","));
+    let label = spec.orders[order].join("-");
     let shape = |n: usize| CnnShape::new(p.width, p.channels, n);
     let activation = spec.protocol.activation();
     let seed0 = episode_seed(rep_seed, 0);
@@ -271,6 +312,10 @@ pub(super) fn run_order(
     train_stage(p, &training, &mut cnn, &classes, seed0)?;
     let start_classes = classes.clone();
     let start_dev_accuracy = held_out_accuracy(p, &cnn, &start_classes)?;
+    let report = |stage: usize, cnn: &Cnn, met: &[usize], verdict: Option<String>| {
+        report_stage(p, spec, &training, (stage, cnn, met), verdict)
+    };
+    report(0, &cnn, &start, None)?;
     let mut rng = calibration_rng(rep_seed, DecisionRule::Paper);
     let mut met: Vec<usize> = start.clone();
     let mut stages = Vec::new();
@@ -297,6 +342,14 @@ pub(super) fn run_order(
         };
         train_stage(p, &training, &mut cnn, &classes, seed)?;
         met.push(cand);
+        let text = format!(
+            "stage {}: {name} judged {} (most like {most_similar}, D {:.3}, T {:.3})",
+            k + 1,
+            if novel { "NOVEL" } else { "known" },
+            v.judgement.dissimilarity,
+            v.threshold
+        );
+        report(k + 1, &cnn, &met, Some(text))?;
         stages.push(Stage {
             candidate: name.clone(),
             truth,
