@@ -11,20 +11,17 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::{Serialize, Serializer, ser::SerializeMap};
 
-use super::cnn::{
-    Activation, AdamConfig, Cnn, CnnError, CnnShape, HIDDEN, Outputs, TrainConfig, argmax_rows,
-    valid_loss_target,
-};
-use super::detect::{Judgement, NoveltyParams, judge_with_floor, majority};
+use super::cnn::{Cnn, CnnShape, HIDDEN, Outputs, argmax_rows, valid_loss_target};
+use super::detect::{Judgement, judge_with_floor, majority};
+pub use super::error::NoveltyError;
 use super::ood::{OodModel, SCORE_NAMES};
-pub use super::rule::{DecisionRule, ThresholdChoice};
+pub use super::protocol::Protocol;
+pub use super::rule::{DEFAULT_THRESHOLD, DecisionRule, ThresholdChoice};
 use crate::analysis::stats::{auroc, fpr_at_95_tpr, mean, wilson_ci95};
-use crate::dataset::encode::{EncodeError, Encoded, FeatureSet, Standardizer, encode_episodes};
-use crate::dataset::{Dataset, DatasetError};
+use crate::dataset::Dataset;
+use crate::dataset::encode::{Encoded, FeatureSet, Standardizer, encode_episodes};
 use crate::observe::{Observer, Report};
 
-/// The paper's threshold T on D.
-pub const DEFAULT_THRESHOLD: f64 = 25.0;
 /// Dev-test episodes per known class (the last ones).
 pub const DEV_EPISODES: usize = 10;
 
@@ -42,101 +39,6 @@ pub use result::{
 use result::{
     candidate_results, degenerate_classes, ood_results, ood_sets, rule_results, summed_confusion,
 };
-
-/// Which variant of the method to run (docs/novelty.md, "Protocols": where the paper's
-/// text and its reference notebooks differ).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase", try_from = "String")]
-pub enum Protocol {
-    /// The notebooks: tanh, batches of 100 in order (last partial dropped), embeddings of
-    /// the raw inputs (votes from standardized ones), undefined z-scores drop outliers,
-    /// `D = OR x cos / base x sum rho_S`.
-    Reference,
-    /// The paper's text: ReLU, shuffled batches of 10 episodes, standardized inputs for
-    /// votes and embeddings, outliers kept when z is undefined, `D = OR x cos / (base x sum rho_S)`.
-    Paper,
-    /// The notebooks' method, their training included, with a remedy for degenerate known
-    /// classes: a class whose embeddings have no spread takes the known classes' mean
-    /// within-class spread, and one without outliers the smallest outlier mass it could
-    /// have shown; each case is reported as `degenerate`.
-    Robust,
-}
-
-impl Protocol {
-    /// Every protocol, in the order the window offers them.
-    pub const ALL: [Protocol; 3] = [Protocol::Reference, Protocol::Paper, Protocol::Robust];
-
-    /// Its name in files, on the command line and in window scripts.
-    pub fn name(self) -> &'static str {
-        match self {
-            Protocol::Reference => "reference",
-            Protocol::Paper => "paper",
-            Protocol::Robust => "robust",
-        }
-    }
-
-    /// Hidden activation.
-    pub fn activation(self) -> Activation {
-        match self {
-            Protocol::Reference | Protocol::Robust => Activation::Tanh,
-            Protocol::Paper => Activation::Relu,
-        }
-    }
-
-    /// Training configuration for `epochs` epochs.
-    pub fn train_config(self, epochs: usize) -> TrainConfig {
-        match self {
-            // The robust protocol keeps the notebooks' fixed order, in which the last known
-            // classes are partly trained (the last partial batch is dropped): with every
-            // class fully trained (batches shuffled every epoch) the embedding moved the
-            // cylinder onto the cube (novel in A of the VoxSim logs in 1 of 10 repetitions
-            // instead of 9, in C of the judged scene's accurate evaluation in 6 instead of
-            // 10; README, "Fidelity to VoxSim").
-            Protocol::Reference | Protocol::Robust => TrainConfig {
-                epochs,
-                ..TrainConfig::default()
-            },
-            Protocol::Paper => TrainConfig {
-                epochs,
-                batch_size: 10,
-                shuffle: true,
-                adam: AdamConfig::default(),
-                until_loss: None,
-            },
-        }
-    }
-
-    /// Whether the novelty test's embeddings come from the raw (unstandardized) inputs.
-    pub fn embeddings_from_raw(self) -> bool {
-        matches!(self, Protocol::Reference | Protocol::Robust)
-    }
-
-    /// The novelty test's parameters with threshold `t`.
-    pub fn params(self, t: f64) -> NoveltyParams {
-        match self {
-            Protocol::Reference => NoveltyParams::reference(t),
-            Protocol::Paper => NoveltyParams::paper(t),
-            Protocol::Robust => NoveltyParams::robust(t),
-        }
-    }
-}
-
-impl TryFrom<String> for Protocol {
-    type Error = String;
-    fn try_from(s: String) -> Result<Self, String> {
-        s.parse()
-    }
-}
-
-impl std::str::FromStr for Protocol {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| format!("unknown protocol {s:?} (reference | paper | robust)"))
-    }
-}
 
 /// Which episodes form a candidate batch and the known reference set; written and read as
 /// `"all"` or `"held-out"`.
@@ -281,69 +183,6 @@ impl ExperimentSpec {
             ThresholdChoice::Auto { alpha } => self.calibration = Some(alpha),
         }
     }
-}
-
-/// Experiment errors.
-#[derive(Debug, thiserror::Error)]
-pub enum NoveltyError {
-    /// Reading the dataset failed.
-    #[error(transparent)]
-    Dataset(#[from] DatasetError),
-    /// A suite file that cannot be read or is not a suite.
-    #[error(transparent)]
-    Suite(#[from] crate::error::ConfigError),
-    /// A name that is not an object of the dataset.
-    #[error("no object {name:?} in the dataset (objects: {available})")]
-    UnknownObject { name: String, available: String },
-    /// No known class given.
-    #[error("at least one known class is needed")]
-    NoKnown,
-    /// An object's episodes cannot be encoded.
-    #[error("object {object}: {source}")]
-    Encode {
-        object: String,
-        #[source]
-        source: EncodeError,
-    },
-    /// A known class has too few episodes for training plus dev-test.
-    #[error("known class {object} has {episodes} episodes; at least {needed} are needed")]
-    TooFewEpisodes {
-        object: String,
-        episodes: usize,
-        needed: usize,
-    },
-    /// The classifier failed.
-    #[error(transparent)]
-    Cnn(#[from] CnnError),
-    /// The thread pool could not be built.
-    #[error("thread pool: {0}")]
-    Threads(String),
-    /// Settings that cannot give a result (see [`ExperimentSpec::validate`]).
-    #[error("experiment {name:?}: {what}")]
-    Spec { name: String, what: String },
-    /// The observer asked to stop; nothing was written.
-    #[error("stopped on request")]
-    Stopped,
-    /// An experiment of a run of several failed.
-    #[error("experiment {name:?}: {source}")]
-    Experiment {
-        name: String,
-        #[source]
-        source: Box<NoveltyError>,
-    },
-    /// The results could not be written as JSON (nothing was written).
-    #[error("{}: cannot write the results as JSON: {msg}", path.display())]
-    Json {
-        path: std::path::PathBuf,
-        msg: String,
-    },
-    /// Writing an output file failed.
-    #[error("{path}: {source}")]
-    Io {
-        path: std::path::PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
 }
 
 /// Runs one experiment, reporting every CNN epoch and every finished repetition to

@@ -4,8 +4,10 @@
 pub mod cnn;
 pub mod curriculum;
 pub mod detect;
+mod error;
 pub mod experiment;
 pub mod ood;
+mod protocol;
 pub mod request;
 pub mod rule;
 pub mod suite;

@@ -16,6 +16,9 @@ use serde::{Deserialize, Serialize};
 use super::detect::{NoveltyParams, judge_with_floor};
 use super::ood::SCORE_NAMES;
 
+/// The paper's threshold T on D.
+pub const DEFAULT_THRESHOLD: f64 = 25.0;
+
 /// The share of known batches a calibrated threshold may call novel, unless told.
 pub const DEFAULT_ALPHA: f64 = 0.05;
 
@@ -117,7 +120,7 @@ impl ThresholdChoice {
     /// calibration for the OOD scores (whose scales no fixed number fits).
     pub fn default_for(rule: DecisionRule) -> Self {
         match rule {
-            DecisionRule::Paper => Self::Fixed(super::experiment::DEFAULT_THRESHOLD),
+            DecisionRule::Paper => Self::Fixed(DEFAULT_THRESHOLD),
             _ => Self::Auto {
                 alpha: DEFAULT_ALPHA,
             },

@@ -2,7 +2,8 @@
 //! configuration with the run's epochs and loss target, every epoch reported.
 
 use super::cnn::{Cnn, TrainConfig};
-use super::experiment::{NoveltyError, Protocol};
+use super::error::NoveltyError;
+use super::protocol::Protocol;
 use crate::dataset::encode::Encoded;
 use crate::observe::{Observer, Report};
 

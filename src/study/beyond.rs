@@ -117,7 +117,7 @@ fn calibrated_t(
     let finite: Vec<f64> = ts.iter().flatten().copied().collect();
     let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let best = sweep.and_then(super::report::sweep_best);
+    let best = sweep.and_then(super::summary::sweep_best);
     let mut line = format!("`{name}`: the calibrated T of D (mean over repetitions) ");
     if finite.is_empty() {
         line.push_str("was infinite in every experiment");

@@ -1,7 +1,6 @@
 //! `report.md`: every table of the study, the paper's numbers beside ours where the paper
 //! gives them, a sentence on where they agree, and the figures.
 
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -78,24 +77,6 @@ pub fn markdown(o: &Outputs, figures: &[Figure]) -> String {
     super::beyond::curriculum_section(&mut m, o);
     fingerprints(&mut m, o);
     m
-}
-
-/// The sweep's mean accuracy over the experiments at each T, and the T where it is highest.
-pub(super) fn sweep_means(per: &BTreeMap<String, Vec<[f64; 2]>>) -> Vec<(f64, f64)> {
-    let n = per.len().max(1) as f64;
-    let Some(ts) = per.values().next() else {
-        return Vec::new();
-    };
-    (0..ts.len())
-        .map(|i| (ts[i][0], per.values().map(|v| v[i][1]).sum::<f64>() / n))
-        .collect()
-}
-
-/// The T of the sweep with the highest mean accuracy, and that accuracy.
-pub(super) fn sweep_best(per: &BTreeMap<String, Vec<[f64; 2]>>) -> Option<(f64, f64)> {
-    sweep_means(per)
-        .into_iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 fn figure(m: &mut String, figures: &[Figure], file: &str) {
@@ -312,8 +293,8 @@ fn findings(m: &mut String, o: &Outputs) {
     m.push('\n');
     let _ = writeln!(m, "## How much hangs on T\n");
     for (name, per) in &s.threshold_sweep {
-        let means = sweep_means(per);
-        let best = sweep_best(per);
+        let means = super::summary::sweep_means(per);
+        let best = super::summary::sweep_best(per);
         let good: Vec<f64> = best.map_or_else(Vec::new, |(_, b)| {
             means
                 .iter()

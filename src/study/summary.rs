@@ -372,3 +372,21 @@ pub fn average_tables(tables: &[&PairTable]) -> PairTable {
         .collect();
     PairTable { objects, first }
 }
+
+/// The sweep's mean accuracy over the experiments at each T, and the T where it is highest.
+pub fn sweep_means(per: &BTreeMap<String, Vec<[f64; 2]>>) -> Vec<(f64, f64)> {
+    let n = per.len().max(1) as f64;
+    let Some(ts) = per.values().next() else {
+        return Vec::new();
+    };
+    (0..ts.len())
+        .map(|i| (ts[i][0], per.values().map(|v| v[i][1]).sum::<f64>() / n))
+        .collect()
+}
+
+/// The T of the sweep with the highest mean accuracy, and that accuracy.
+pub fn sweep_best(per: &BTreeMap<String, Vec<[f64; 2]>>) -> Option<(f64, f64)> {
+    sweep_means(per)
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+}
