@@ -32,6 +32,7 @@ mod repetition;
 mod result;
 
 pub use files::{embeddings_csv, write_all_outputs, write_outputs};
+pub(crate) use repetition::encode_objects;
 use repetition::{RepOutcome, prepare, run_rep};
 pub use result::{
     CalibrationResult, CandidateResult, Confusion, ExperimentResult, OodResult, RuleResult,

@@ -6,10 +6,10 @@ use rand_chacha::ChaCha8Rng;
 use super::result::{RepRun, Stage};
 use super::{CurriculumSpec, Strategy};
 use crate::dataset::Dataset;
-use crate::dataset::encode::{Encoded, Standardizer, encode_episodes};
+use crate::dataset::encode::{Encoded, Standardizer};
 use crate::novelty::cnn::{Cnn, CnnShape, HIDDEN, argmax_rows};
 use crate::novelty::detect::{Judgement, judge_with_floor, majority, spread};
-use crate::novelty::experiment::{DEV_EPISODES, NoveltyError, Truth};
+use crate::novelty::experiment::{DEV_EPISODES, NoveltyError, Truth, encode_objects};
 use crate::novelty::rule::{
     DecisionRule, ThresholdChoice, calibration_rng, d_calibration_values, quantile_threshold,
 };
@@ -33,16 +33,7 @@ pub(super) struct Prepared {
 
 impl Prepared {
     pub(super) fn new(ds: &Dataset, spec: &CurriculumSpec) -> Result<Self, NoveltyError> {
-        let raw = ds
-            .objects
-            .iter()
-            .map(|o| {
-                encode_episodes(&o.records, spec.features).map_err(|source| NoveltyError::Encode {
-                    object: o.name.clone(),
-                    source,
-                })
-            })
-            .collect::<Result<Vec<_>, _>>()?;
+        let raw = encode_objects(ds, spec.features)?;
         let mut train_eps = Vec::new();
         for (o, e) in ds.objects.iter().zip(&raw) {
             if e.len() <= DEV_EPISODES {

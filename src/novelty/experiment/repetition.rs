@@ -49,16 +49,7 @@ pub(super) struct Prepared {
 pub(super) fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError> {
     spec.validate()?;
     let known_idx = known_indices(ds, spec)?;
-    let encoded = ds
-        .objects
-        .iter()
-        .map(|o| {
-            encode_episodes(&o.records, spec.features).map_err(|source| NoveltyError::Encode {
-                object: o.name.clone(),
-                source,
-            })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let encoded = encode_objects(ds, spec.features)?;
     let train_eps = training_episodes(ds, &encoded, &known_idx)?;
     let part = |range: &dyn Fn(usize) -> std::ops::Range<usize>| {
         let parts: Vec<Encoded> = known_idx
@@ -100,6 +91,22 @@ pub(super) fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, N
         truth,
         shape,
     })
+}
+
+/// Every object's episodes of `ds`, encoded with `features` (an error names the object).
+pub(crate) fn encode_objects(
+    ds: &Dataset,
+    features: FeatureSet,
+) -> Result<Vec<Encoded>, NoveltyError> {
+    ds.objects
+        .iter()
+        .map(|o| {
+            encode_episodes(&o.records, features).map_err(|source| NoveltyError::Encode {
+                object: o.name.clone(),
+                source,
+            })
+        })
+        .collect()
 }
 
 /// The dataset indices of the known classes, sorted and without repeats; every known and
