@@ -13,7 +13,9 @@ use stackplay::novelty::curriculum::{
     CurriculumResult, CurriculumSpec, OrderResult, Strategy, orders_named, run_curriculum,
     total_epochs,
 };
-use stackplay::novelty::experiment::{DEFAULT_THRESHOLD, Protocol, ThresholdChoice, Truth};
+use stackplay::novelty::experiment::{
+    DEFAULT_THRESHOLD, EncoderKind, Protocol, ThresholdChoice, Truth,
+};
 
 /// `curriculum --dataset D --start cube,sphere --order cylinder,capsule,small_cube|all`.
 #[derive(Debug, Clone, Args)]
@@ -21,7 +23,8 @@ pub struct CurriculumArgs {
     /// Dataset directory.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// The classes known at the start (at least 2).
+    /// The classes known at the start (one is enough: it is learnt by a self-supervised
+    /// pretext task until a second class is found).
     #[arg(long, value_delimiter = ',', required = true)]
     pub start: Vec<String>,
     /// The candidates in the order they come, or `all`: every order of the dataset's
@@ -42,6 +45,9 @@ pub struct CurriculumArgs {
     /// reference, paper or robust.
     #[arg(long, default_value = "reference")]
     pub protocol: Protocol,
+    /// The network that encodes the episodes: cnn or gru.
+    #[arg(long, default_value = "cnn")]
+    pub encoder: EncoderKind,
     /// Repetitions of every order.
     #[arg(long, default_value_t = 10)]
     pub reps: usize,
@@ -79,6 +85,7 @@ pub fn run(args: &CurriculumArgs) -> Result<()> {
         strategy: args.strategy,
         features: args.features,
         protocol: args.protocol,
+        encoder: args.encoder,
         threshold: args
             .threshold
             .unwrap_or(ThresholdChoice::Fixed(DEFAULT_THRESHOLD)),

@@ -12,8 +12,8 @@ use stackplay::dataset::Dataset;
 use stackplay::dataset::encode::FeatureSet;
 use stackplay::dataset::voxsim::{ExportLayout, export_voxsim, import_voxsim_to};
 use stackplay::novelty::experiment::{
-    BatchPolicy, DecisionRule, ExperimentResult, Protocol, ThresholdChoice, run_experiments,
-    write_all_outputs,
+    BatchPolicy, DecisionRule, EncoderKind, ExperimentResult, Protocol, ThresholdChoice,
+    run_experiments, write_all_outputs,
 };
 use stackplay::novelty::request::NoveltyRequest;
 use stackplay::novelty::suite::Suite;
@@ -139,8 +139,14 @@ pub struct NoveltyArgs {
     /// Dataset directory.
     #[arg(long)]
     pub dataset: PathBuf,
-    /// Known classes (object names), comma-separated.
-    #[arg(long, value_delimiter = ',', required_unless_present = "suite")]
+    /// Known classes (object names), comma-separated; `--start` says the same. One class
+    /// is enough: it is learnt by a self-supervised pretext task (docs/novelty.md).
+    #[arg(
+        long,
+        alias = "start",
+        value_delimiter = ',',
+        required_unless_present = "suite"
+    )]
     pub known: Vec<String>,
     /// Run a suite instead of one experiment: a name in assets/suites/ (`paper`: the
     /// paper's experiments A-H) or a suite file.
@@ -165,6 +171,10 @@ pub struct NoveltyArgs {
     /// remedy for uniform known classes).
     #[arg(long, default_value = "reference")]
     pub protocol: Protocol,
+    /// The network that encodes the episodes: cnn (the paper's 1D-CNN) or gru (a GRU over
+    /// the attempts, of the episode's true length).
+    #[arg(long, default_value = "cnn")]
+    pub encoder: EncoderKind,
     /// Candidate batches: all episodes, or held-out (episodes unused in training).
     #[arg(long, default_value = "all")]
     pub batch: BatchPolicy,
@@ -213,6 +223,7 @@ impl NoveltyArgs {
             threshold: self.threshold,
             rule: self.rule,
             protocol: self.protocol,
+            encoder: self.encoder,
             batch: self.batch,
             seed: self.seed,
             epochs: self.epochs,

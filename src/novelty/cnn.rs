@@ -32,6 +32,7 @@ use crate::dataset::encode::Encoded;
 use crate::nn::torch_uniform;
 pub use crate::nn::{Activation, AdamConfig, with_threads};
 
+pub(crate) use backward::softmax_cross_entropy;
 pub use inference::{Outputs, argmax_rows};
 pub use shape::{
     CONV1_FILTERS, CONV1_STRIDE, CONV2_FILTERS, CONV2_KERNEL, CONV2_STRIDE, CnnShape, HIDDEN,
@@ -63,6 +64,9 @@ pub struct Cnn {
     /// All parameters, laid out as [`Offsets`] says.
     params: Vec<f32>,
     offsets: Offsets,
+    /// The head's last columns that are pretext classes (a one-class start, see
+    /// [`crate::novelty::pretext`]): trained on, but hidden from every output.
+    pretext: usize,
 }
 
 impl Cnn {
@@ -93,7 +97,32 @@ impl Cnn {
             activation,
             params,
             offsets: o,
+            pretext: 0,
         })
+    }
+
+    /// This network with the last `pretext` columns of its head made pretext classes: they
+    /// train like any class, but [`Cnn::outputs`] and [`Cnn::predict`] leave them out, so
+    /// votes and scores see only the real classes (at least one must remain).
+    pub fn with_pretext(mut self, pretext: usize) -> Result<Self, CnnError> {
+        if pretext >= self.shape.classes {
+            return Err(CnnError::Data(format!(
+                "{pretext} pretext classes leave none of the head's {} for a real class",
+                self.shape.classes
+            )));
+        }
+        self.pretext = pretext;
+        Ok(self)
+    }
+
+    /// The head's pretext classes (0 unless [`Cnn::with_pretext`] made some).
+    pub fn pretext(&self) -> usize {
+        self.pretext
+    }
+
+    /// The real classes the outputs show: the head less its pretext classes.
+    pub fn real_classes(&self) -> usize {
+        self.shape.classes - self.pretext
     }
 
     fn check_width(&self, x: &Encoded) -> Result<(), CnnError> {
@@ -108,10 +137,12 @@ impl Cnn {
 
     /// This network with one more class: every weight kept, the output layer grown by a
     /// column (and a bias) drawn from `seed` with torch's bounds, so the old classes'
-    /// logits and the embeddings are unchanged (a curriculum's new class).
+    /// logits and the embeddings are unchanged (a curriculum's new class). Pretext columns
+    /// are dropped: a second real class makes them unneeded.
     pub fn with_one_more_class(&self, seed: u64) -> Result<Self, CnnError> {
         let old = self.shape;
-        let shape = CnnShape::new(old.input_len, old.channels, old.classes + 1)?;
+        let kept = self.real_classes();
+        let shape = CnnShape::new(old.input_len, old.channels, kept + 1)?;
         let o = Offsets::new(&shape);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut fresh = Vec::with_capacity(HIDDEN + 1);
@@ -122,10 +153,10 @@ impl Cnn {
             .chunks_exact(old.classes)
             .enumerate()
         {
-            params.extend_from_slice(row);
+            params.extend_from_slice(&row[..kept]);
             params.push(fresh[h]);
         }
-        params.extend_from_slice(&self.params[self.offsets.b5..]);
+        params.extend_from_slice(&self.params[self.offsets.b5..self.offsets.b5 + kept]);
         params.push(fresh[HIDDEN]);
         debug_assert_eq!(params.len(), o.total);
         Ok(Self {
@@ -133,6 +164,7 @@ impl Cnn {
             activation: self.activation,
             params,
             offsets: o,
+            pretext: 0,
         })
     }
 

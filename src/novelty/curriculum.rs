@@ -19,6 +19,7 @@ mod stage;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::encoder::EncoderKind;
 use super::experiment::{NoveltyError, Protocol};
 use super::rule::ThresholdChoice;
 use crate::dataset::Dataset;
@@ -81,6 +82,8 @@ pub struct CurriculumSpec {
     pub features: FeatureSet,
     /// Method variant (activation, training, the test's formula).
     pub protocol: Protocol,
+    /// The network that encodes the episodes.
+    pub encoder: EncoderKind,
     /// Threshold T: fixed, or calibrated at every stage on the classes known then.
     pub threshold: ThresholdChoice,
     /// Repetitions of every order.
@@ -149,9 +152,6 @@ impl CurriculumSpec {
         }
         if self.start.is_empty() {
             return Err(NoveltyError::NoKnown);
-        }
-        if self.start.len() < 2 {
-            return bad("a curriculum needs at least 2 start classes (the softmax of one class is degenerate)".into());
         }
         match self.threshold {
             ThresholdChoice::Fixed(t) if !(t.is_finite() && t >= 0.0) => {

@@ -11,8 +11,9 @@ use std::path::Path;
 use rayon::prelude::*;
 use serde::{Serialize, Serializer, ser::SerializeMap};
 
-use super::cnn::{Cnn, CnnShape, HIDDEN, Outputs, argmax_rows, valid_loss_target};
+use super::cnn::{CnnShape, HIDDEN, Outputs, argmax_rows, valid_loss_target};
 use super::detect::{Judgement, judge_with_floor, majority};
+pub use super::encoder::EncoderKind;
 pub use super::error::NoveltyError;
 use super::ood::{OodModel, SCORE_NAMES};
 pub use super::protocol::Protocol;
@@ -91,6 +92,8 @@ pub struct ExperimentSpec {
     pub rule: DecisionRule,
     /// Method variant.
     pub protocol: Protocol,
+    /// The network that encodes the episodes (the paper's CNN unless told).
+    pub encoder: EncoderKind,
     /// Batch policy.
     pub batch: BatchPolicy,
     /// Seed from which each repetition's seed is derived.
@@ -122,6 +125,7 @@ impl ExperimentSpec {
             calibration: None,
             rule: DecisionRule::Paper,
             protocol: Protocol::Reference,
+            encoder: EncoderKind::Cnn,
             batch: BatchPolicy::All,
             seed: 0,
             epochs: 500,
@@ -243,6 +247,7 @@ pub fn run_experiment(
         rule: spec.rule,
         rules,
         protocol: spec.protocol,
+        encoder: spec.encoder,
         batch: spec.batch,
         seed: spec.seed,
         candidates,

@@ -4,9 +4,12 @@
 pub mod cnn;
 pub mod curriculum;
 pub mod detect;
+pub mod encoder;
 mod error;
 pub mod experiment;
+pub mod gru;
 pub mod ood;
+pub mod pretext;
 mod protocol;
 pub mod request;
 pub mod rule;

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use super::experiment::{BatchPolicy, ExperimentSpec, NoveltyError, Protocol};
+use super::experiment::{BatchPolicy, EncoderKind, ExperimentSpec, NoveltyError, Protocol};
 use super::rule::{DecisionRule, ThresholdChoice};
 use super::suite::Suite;
 use crate::dataset::encode::FeatureSet;
@@ -36,6 +36,8 @@ pub struct NoveltyRequest {
     pub rule: DecisionRule,
     /// Method variant.
     pub protocol: Protocol,
+    /// The network that encodes the episodes.
+    pub encoder: EncoderKind,
     /// Candidate batches.
     pub batch: BatchPolicy,
     /// Seed the repetitions' seeds derive from.
@@ -67,6 +69,7 @@ impl Default for NoveltyRequest {
             threshold: None,
             rule: spec.rule,
             protocol: spec.protocol,
+            encoder: spec.encoder,
             batch: spec.batch,
             seed: spec.seed,
             epochs: spec.epochs,
@@ -106,6 +109,7 @@ impl NoveltyRequest {
                 .unwrap_or_else(|| ThresholdChoice::default_for(self.rule)),
         );
         base.protocol = self.protocol;
+        base.encoder = self.encoder;
         base.batch = self.batch;
         base.seed = self.seed;
         base.epochs = self.epochs;

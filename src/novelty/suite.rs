@@ -24,6 +24,9 @@ pub struct SuiteEntry {
     pub known: Vec<String>,
     /// Features the classifier sees.
     pub features: FeatureSet,
+    /// The network that encodes the episodes (absent: the run's, the CNN unless told).
+    #[serde(default)]
+    pub encoder: Option<crate::novelty::encoder::EncoderKind>,
     /// The notebooks' accuracy per candidate, where reported.
     #[serde(default)]
     pub notebook: BTreeMap<String, f64>,
@@ -90,6 +93,7 @@ impl Suite {
                 name: e.name.clone(),
                 known: e.known.clone(),
                 features: e.features,
+                encoder: e.encoder.unwrap_or(template.encoder),
                 scored: Some(self.file.scored.clone()),
                 ..template.clone()
             })

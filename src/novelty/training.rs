@@ -1,7 +1,8 @@
 //! One classifier training as experiments and curricula run it: the protocol's
 //! configuration with the run's epochs and loss target, every epoch reported.
 
-use super::cnn::{Cnn, TrainConfig};
+use super::cnn::TrainConfig;
+use super::encoder::Encoder;
 use super::error::NoveltyError;
 use super::protocol::Protocol;
 use crate::dataset::encode::Encoded;
@@ -24,7 +25,7 @@ impl Training<'_> {
     /// Trains `cnn` on `x` and `labels` (shuffles seeded by `seed`); the epochs it trained.
     pub(crate) fn run(
         &self,
-        cnn: &mut Cnn,
+        cnn: &mut Encoder,
         x: &Encoded,
         labels: &[u32],
         seed: u64,

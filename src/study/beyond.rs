@@ -5,11 +5,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use plotters::prelude::*;
-
+use super::bars::{Bars, grouped_bars};
 use super::outputs::Outputs;
 use super::summary::{DatasetSummary, ExperimentSummary};
-use super::svg::{Area, Drawn, colour, legend};
+use super::svg::{Area, Drawn};
 use crate::analysis::stats::mean;
 use crate::novelty::rule::DecisionRule;
 
@@ -139,61 +138,22 @@ fn calibrated_t(
 
 /// Mean accuracy of every experiment under each column, grouped by experiment.
 pub(super) fn rule_bars(a: &Area, d: &DatasetSummary, fixed_t: f64, name: &str) -> Drawn {
-    let cols = columns(fixed_t);
-    let exps: Vec<&String> = d.experiments.keys().collect();
-    let mut chart = ChartBuilder::on(a)
-        .caption(format!("decision rules, {name}"), ("sans-serif", 18))
-        .margin(10)
-        .x_label_area_size(40)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0f64..exps.len().max(1) as f64, 0f64..1.45f64)?;
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(2 * exps.len() + 1)
-        .x_label_formatter(&|v| {
-            let i = v.floor() as usize;
-            if (v - v.floor() - 0.5).abs() < 1e-6 && i < exps.len() {
-                exps[i].clone()
-            } else {
-                String::new()
-            }
-        })
-        .x_desc("experiment")
-        .y_desc("mean accuracy")
-        .draw()?;
-    let width = 0.8 / cols.len() as f64;
-    for (k, (label, get)) in cols.iter().enumerate() {
-        let c = colour(k);
-        let mut bars = Vec::new();
-        let mut errs = Vec::new();
-        for (g, e) in d.experiments.values().enumerate() {
-            let Some((acc, ci)) = get(e) else {
-                continue;
-            };
-            let x0 = g as f64 + 0.1 + width * k as f64;
-            bars.push(Rectangle::new(
-                [(x0, 0.0), (x0 + 0.95 * width, acc)],
-                c.filled(),
-            ));
-            let xm = x0 + 0.475 * width;
-            errs.push(ErrorBar::new_vertical(
-                xm,
-                ci[0],
-                acc,
-                ci[1],
-                BLACK.stroke_width(1),
-                4,
-            ));
-        }
-        chart
-            .draw_series(bars)?
-            .label(label.clone())
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
-        chart.draw_series(errs)?;
-    }
-    // above the bars, which reach at most 1
-    legend(&mut chart, SeriesLabelPosition::UpperMiddle)
+    let exps: Vec<String> = d.experiments.keys().cloned().collect();
+    let series = columns(fixed_t)
+        .into_iter()
+        .map(|(label, get)| (label, d.experiments.values().map(&get).collect()))
+        .collect();
+    grouped_bars(
+        a,
+        &Bars {
+            title: format!("decision rules, {name}"),
+            groups: &exps,
+            series,
+            x_desc: "experiment",
+            y_desc: "mean accuracy",
+            y_max: 1.45,
+        },
+    )
 }
 
 /// The curriculum's section: per dataset and strategy, each order's verdicts and the

@@ -76,6 +76,31 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
     for (name, rs) in &o.results {
         novelty_figures(&mut sheet, o, name, rs)?;
     }
+    for name in o.summary.beyond.keys() {
+        sheet.put(
+            &format!("beyond-{name}.svg"),
+            format!(
+                "Share of repetitions judged novel per object with 95% intervals: the paper's experiment beside the experiments beyond it, `{name}`"
+            ),
+            (1000, 500),
+            &|a| super::beyond_suite::bars(a, o, name),
+        )?;
+    }
+    for name in o
+        .summary
+        .datasets
+        .keys()
+        .filter(|_| !o.summary.encoders.is_empty())
+    {
+        sheet.put(
+            &format!("encoders-{name}.svg"),
+            format!(
+                "Mean accuracy per experiment with 95% intervals, the paper's CNN beside the recurrent encoder, `{name}`"
+            ),
+            (900, 500),
+            &|a| super::beyond_encoders::bars(a, o, name),
+        )?;
+    }
     Ok(sheet.figs)
 }
 

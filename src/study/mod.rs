@@ -3,12 +3,17 @@
 //! compare with VoxSim's logs, sweep the threshold, and write a report with the paper's
 //! tables and figures beside ours.
 
+mod bars;
 mod beyond;
+mod beyond_encoders;
+mod beyond_runs;
+mod beyond_suite;
 pub mod figures;
 pub mod outputs;
 pub mod plan;
 pub mod report;
 pub mod run;
+mod steps;
 pub mod summary;
 pub mod svg;
 

@@ -22,4 +22,6 @@ pub struct Outputs {
     pub voxsim: Option<String>,
     /// The study's curriculum, if it has one.
     pub study_curriculum: Option<super::plan::CurriculumStudy>,
+    /// The suite experiment the beyond experiments are shown beside, if the study has them.
+    pub beyond_beside: Option<String>,
 }

@@ -143,6 +143,26 @@ pub struct StudyFile {
     /// A curriculum over every order of some candidates, beyond the paper (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curriculum: Option<CurriculumStudy>,
+    /// More experiments beyond the paper (a one-class start, size features), beside the
+    /// suite's (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beyond: Option<BeyondStudy>,
+    /// Encoders the suite also runs with on every dataset, beside the paper's CNN
+    /// (absent: none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub encoders: Vec<crate::novelty::encoder::EncoderKind>,
+}
+
+/// A second suite of experiments a study runs beyond the paper's, on some datasets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeyondStudy {
+    /// The suite file, relative to the study file.
+    pub suite: String,
+    /// The datasets (evaluated policies' names) it runs on.
+    pub on: Vec<String>,
+    /// The experiment of the study's suite its results are shown beside.
+    pub beside: String,
 }
 
 /// The curriculum a study runs, with both strategies, at the study's novelty sizes.
@@ -281,13 +301,18 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
     if f.curriculum.as_ref().is_some_and(|c| c.quick_reps == 0) {
         return bad("curriculum.quick_reps", "must be at least 1".to_owned());
     }
-    let curriculum_on = f.curriculum.iter().flat_map(|c| &c.on);
-    for name in curriculum_on {
+    let runs_on = f
+        .curriculum
+        .iter()
+        .flat_map(|c| c.on.iter().map(|n| ("curriculum.on", n)))
+        .chain(
+            f.beyond
+                .iter()
+                .flat_map(|b| b.on.iter().map(|n| ("beyond.on", n))),
+        );
+    for (field, name) in runs_on {
         if !f.policies.iter().any(|p| p.evaluate && &p.name == name) {
-            return bad(
-                "curriculum.on",
-                format!("{name} is not an evaluated policy"),
-            );
+            return bad(field, format!("{name} is not an evaluated policy"));
         }
     }
     for name in &f.findings_on {

@@ -75,6 +75,19 @@ pub fn markdown(o: &Outputs, figures: &[Figure]) -> String {
         figure(&mut m, figures, &format!("rules-{name}.svg"));
     }
     super::beyond::curriculum_section(&mut m, o);
+    super::beyond_suite::section(&mut m, o);
+    for name in o.summary.beyond.keys() {
+        figure(&mut m, figures, &format!("beyond-{name}.svg"));
+    }
+    super::beyond_encoders::section(&mut m, o);
+    for name in o
+        .summary
+        .datasets
+        .keys()
+        .filter(|_| !o.summary.encoders.is_empty())
+    {
+        figure(&mut m, figures, &format!("encoders-{name}.svg"));
+    }
     fingerprints(&mut m, o);
     m
 }

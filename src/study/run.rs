@@ -9,9 +9,11 @@ use std::time::Instant;
 
 use super::outputs::Outputs;
 use super::plan::{PairTable, PolicySpec, Sizes, Study};
+pub use super::steps::experiment_template;
+use super::steps::{experiment_error, stage};
 use super::summary::{
-    DatasetSummary, ExperimentSummary, OrderSummary, PolicySummary, Summary, average_tables,
-    judge_findings, threshold_sweep,
+    DatasetSummary, ExperimentSummary, PolicySummary, Summary, average_tables, judge_findings,
+    threshold_sweep,
 };
 use super::{StudyError, figures, report};
 use crate::agents::stacking::{
@@ -21,12 +23,9 @@ use crate::agents::stacking::{
 use crate::agents::td3::Algorithm;
 use crate::analysis::fingerprint::Fingerprint;
 use crate::dataset::Dataset;
-use crate::dataset::encode::FeatureSet;
-use crate::novelty::curriculum::{CurriculumSpec, Strategy, all_orders, run_curriculum};
 use crate::novelty::experiment::{
-    ExperimentResult, ExperimentSpec, NoveltyError, Protocol, run_experiments,
+    EncoderKind, ExperimentResult, ExperimentSpec, Protocol, run_experiments,
 };
-use crate::novelty::rule::ThresholdChoice;
 use crate::novelty::suite::Suite;
 use crate::observe::{Observer, Report};
 use crate::recording::{Context, Recorder};
@@ -106,14 +105,6 @@ impl StageTimer {
     }
 }
 
-fn stage(observer: &dyn Observer, name: &str, units: u64) -> Result<(), StudyError> {
-    if observer.should_stop() {
-        return Err(StudyError::Stopped);
-    }
-    observer.report(&Report::Stage { name, units });
-    Ok(())
-}
-
 /// What the policy stages leave: each policy's summary and training curve, and the
 /// datasets of those evaluated.
 struct Played {
@@ -162,20 +153,23 @@ type Judged = (
     Vec<(String, Vec<ExperimentResult>)>,
 );
 
-/// Runs the suite on each of our datasets (the study's protocol) and on the VoxSim logs
-/// (their protocol, every epoch, as the notebooks ran them).
+/// Runs the suite with `encoder` on each of our datasets (the study's protocol) and on the
+/// VoxSim logs (their protocol, every epoch, as the notebooks ran them).
 #[allow(clippy::too_many_arguments)]
 fn judge_datasets(
     study: &Study,
-    opts: &StudyOptions,
-    sz: Sizes,
+    (opts, sz): (&StudyOptions, Sizes),
     suite: &Suite,
+    encoder: EncoderKind,
     datasets: &[(String, Dataset)],
     voxsim: Option<&Voxsim>,
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
 ) -> Result<Judged, StudyError> {
-    let template = experiment_template(sz, study.file.threshold, opts.seed);
+    let template = ExperimentSpec {
+        encoder,
+        ..experiment_template(sz, study.file.threshold, opts.seed)
+    };
     let mut runs: Vec<(&str, &Dataset, Protocol, Option<f32>, String)> = datasets
         .iter()
         .map(|(n, d)| {
@@ -239,9 +233,9 @@ fn stages(
     let datasets = played.datasets;
     let (summaries, results) = judge_datasets(
         study,
-        opts,
-        sz,
+        (opts, sz),
         &suite,
+        EncoderKind::Cnn,
         &datasets,
         voxsim.as_ref(),
         recorder,
@@ -264,7 +258,28 @@ fn stages(
         })
         .collect();
     let (findings, findings_per_dataset) = findings(study, &results);
-    let curricula = curricula(study, opts, sz, &datasets, observer)?;
+    let curricula =
+        super::beyond_runs::curricula(study, (opts.quick, opts.seed), sz, &datasets, observer)?;
+    let beyond = super::beyond_runs::beyond_experiments(study, sz, opts.seed, &datasets, observer)?;
+    let mut encoders = BTreeMap::new();
+    for &encoder in study
+        .file
+        .encoders
+        .iter()
+        .filter(|e| **e != EncoderKind::Cnn)
+    {
+        let (summaries, _) = judge_datasets(
+            study,
+            (opts, sz),
+            &suite,
+            encoder,
+            &datasets,
+            voxsim.as_ref(),
+            None,
+            observer,
+        )?;
+        encoders.insert(encoder.name().to_owned(), summaries);
+    }
     let summary = Summary {
         seconds: 0.0,
         stage_seconds: Vec::new(),
@@ -282,6 +297,8 @@ fn stages(
         findings,
         findings_per_dataset,
         curricula,
+        beyond,
+        encoders,
         fingerprints,
     };
     stage(observer, "report", 1)?;
@@ -293,6 +310,7 @@ fn stages(
         suite,
         voxsim: voxsim.map(|v| v.0),
         study_curriculum: study.file.curriculum.clone(),
+        beyond_beside: study.file.beyond.as_ref().map(|b| b.beside.clone()),
     };
     let figs = figures::draw_all(&outputs, &dir.join("figures"))?;
     outputs.summary.seconds = started.elapsed().as_secs_f64();
@@ -328,16 +346,6 @@ pub struct Trained {
     pub curve: Vec<f64>,
     /// The policy, loaded for acting.
     pub policy: ScenePolicy,
-}
-
-/// The template every experiment of a run is made from (the suite fills in the rest).
-pub fn experiment_template(sz: Sizes, threshold: f64, seed: u64) -> ExperimentSpec {
-    let mut t = ExperimentSpec::new("template", Vec::new(), FeatureSet::All);
-    t.reps = sz.reps;
-    t.epochs = sz.epochs;
-    t.threshold = threshold;
-    t.seed = seed;
-    t
 }
 
 /// Trains policy `p` of `study` on `scene` from `seed` into the folder `out`, then checks
@@ -449,7 +457,11 @@ fn novelty(
 ) -> Result<Novelty, StudyError> {
     let specs = suite.specs(template);
     let epochs: usize = specs.iter().map(|s| s.reps * s.epochs).sum();
-    stage(observer, &format!("novelty {name}"), epochs as u64)?;
+    let label = match template.encoder {
+        EncoderKind::Cnn => format!("novelty {name}"),
+        other => format!("novelty {name} ({other})"),
+    };
+    stage(observer, &label, epochs as u64)?;
     let cca = cca_of(ds)?;
     // the first experiment keeps its embeddings for the scatter figure
     let specs: Vec<ExperimentSpec> = specs
@@ -470,18 +482,7 @@ fn novelty(
             ExperimentSummary::of(r, suite.entry(&r.name)),
         );
     })
-    .map_err(|e| match e {
-        NoveltyError::Stopped => StudyError::Stopped,
-        NoveltyError::Experiment {
-            name: experiment,
-            source,
-        } => StudyError::Experiment {
-            dataset: name.to_owned(),
-            experiment,
-            source,
-        },
-        other => StudyError::Novelty(other),
-    })?;
+    .map_err(|e| experiment_error(name, e))?;
     let episodes = ds
         .objects
         .iter()
@@ -495,55 +496,6 @@ fn novelty(
         experiments,
     };
     Ok((summary, results))
-}
-
-/// Per dataset and strategy, the study's curriculum over every order of its candidates
-/// (at the study's protocol and novelty sizes); none without a `curriculum`.
-fn curricula(
-    study: &Study,
-    opts: &StudyOptions,
-    sz: Sizes,
-    datasets: &[(String, Dataset)],
-    observer: &dyn Observer,
-) -> Result<BTreeMap<String, BTreeMap<String, Vec<OrderSummary>>>, StudyError> {
-    let mut out = BTreeMap::new();
-    let Some(c) = &study.file.curriculum else {
-        return Ok(out);
-    };
-    for (name, ds) in datasets.iter().filter(|(n, _)| c.on.contains(n)) {
-        let mut per = BTreeMap::new();
-        for strategy in Strategy::ALL {
-            let spec = CurriculumSpec {
-                start: c.start.clone(),
-                orders: all_orders(&c.candidates),
-                strategy,
-                features: FeatureSet::All,
-                protocol: study.file.protocol,
-                threshold: ThresholdChoice::Fixed(study.file.threshold),
-                reps: if opts.quick { c.quick_reps } else { sz.reps },
-                seed: opts.seed,
-                epochs: sz.epochs,
-                until_loss: sz.until_loss,
-                threads: 0,
-            };
-            let units = crate::novelty::curriculum::total_epochs(&spec);
-            stage(
-                observer,
-                &format!("curriculum {name} {}", strategy.name()),
-                units,
-            )?;
-            let r = run_curriculum(ds, &spec, observer).map_err(|e| match e {
-                NoveltyError::Stopped => StudyError::Stopped,
-                other => StudyError::Novelty(other),
-            })?;
-            per.insert(
-                strategy.name().to_owned(),
-                r.orders.iter().map(OrderSummary::of).collect(),
-            );
-        }
-        out.insert(name.clone(), per);
-    }
-    Ok(out)
 }
 
 fn findings(

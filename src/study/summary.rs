@@ -60,6 +60,9 @@ pub struct ExperimentSummary {
     pub known: Vec<String>,
     /// Feature set.
     pub features: FeatureSet,
+    /// The network that encoded the episodes.
+    #[serde(default)]
+    pub encoder: crate::novelty::encoder::EncoderKind,
     /// Per candidate.
     pub candidates: BTreeMap<String, CandidateSummary>,
     /// Mean accuracy over the suite's scored candidates.
@@ -102,6 +105,7 @@ impl ExperimentSummary {
         Self {
             known: r.known.clone(),
             features: r.features,
+            encoder: r.encoder,
             candidates: r
                 .candidates
                 .iter()
@@ -196,6 +200,14 @@ pub struct Summary {
     /// Per dataset and strategy, the curriculum's orders (with a `curriculum` in the study).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub curricula: BTreeMap<String, BTreeMap<String, Vec<OrderSummary>>>,
+    /// Per dataset, the study's experiments beyond the paper (a one-class start, size
+    /// features) by name (with a `beyond` in the study).
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub beyond: BTreeMap<String, BTreeMap<String, ExperimentSummary>>,
+    /// Per encoder other than the paper's CNN (the study's `encoders`), every dataset's
+    /// suite results with it.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub encoders: BTreeMap<String, BTreeMap<String, DatasetSummary>>,
     /// Our datasets' behavioural fingerprints against the VoxSim logs (with `--voxsim`).
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub fingerprints: BTreeMap<String, Fingerprint>,

@@ -4,7 +4,7 @@
 use stackplay::dataset::encode::FeatureSet;
 use stackplay::dataset::{Dataset, DatasetObject, Provenance};
 use stackplay::novelty::curriculum::{CurriculumSpec, Strategy, all_orders, run_curriculum};
-use stackplay::novelty::experiment::{Protocol, ThresholdChoice, Truth};
+use stackplay::novelty::experiment::{EncoderKind, Protocol, ThresholdChoice, Truth};
 use stackplay::observe::Silent;
 
 use crate::common::{centred_object as object, paper_scene};
@@ -16,6 +16,7 @@ fn spec(orders: Vec<Vec<String>>, strategy: Strategy) -> CurriculumSpec {
         strategy,
         features: FeatureSet::All,
         protocol: Protocol::Reference,
+        encoder: EncoderKind::Cnn,
         threshold: ThresholdChoice::Fixed(25.0),
         reps: 2,
         seed: 0,

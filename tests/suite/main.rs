@@ -22,6 +22,7 @@ mod headless;
 mod learn;
 mod novelty_reference;
 mod objects;
+mod one_class;
 mod paper;
 mod recording;
 mod seams;

@@ -61,7 +61,7 @@ fn axis_texts(svg: &str) -> Vec<String> {
 }
 
 /// The axis names each figure must show, by file name prefix.
-const AXES: [(&str, [&str; 2]); 8] = [
+const AXES: [(&str, [&str; 2]); 10] = [
     ("training", ["training episode", "episode reward"]),
     ("evaluation", ["episode", "episode reward"]),
     ("cca", ["object", "object"]),
@@ -79,6 +79,8 @@ const AXES: [(&str, [&str; 2]); 8] = [
     ),
     ("threshold", ["threshold T (log scale)", "mean accuracy"]),
     ("rules", ["experiment", "mean accuracy"]),
+    ("beyond", ["object", "share judged novel"]),
+    ("encoders", ["experiment", "mean accuracy"]),
 ];
 
 fn check_figures(dir: &Path, report: &str) {
@@ -107,8 +109,56 @@ fn check_figures(dir: &Path, report: &str) {
         );
         seen += 1;
     }
-    // training, 2 evaluations, 3 CCA maps + average + paper, and 5 per dataset
-    assert_eq!(seen, 1 + 2 + 2 + 2 + 2 * 5, "figures in {}", dir.display());
+    // training, 2 evaluations, 2 CCA maps + average + paper, 5 per dataset, and the
+    // experiments beyond the paper and the encoders' comparison on both datasets
+    assert_eq!(
+        seen,
+        1 + 2 + 2 + 2 + 2 * 5 + 2 + 2,
+        "figures in {}",
+        dir.display()
+    );
+}
+
+/// The suite again with the GRU (the study's `encoders`): every experiment of the CNN's
+/// run, on both datasets.
+fn check_encoders(v: &serde_json::Value) {
+    for ds in ["accurate", "imprecise"] {
+        let cnn = v["datasets"][ds]["experiments"].as_object().expect("cnn");
+        let gru = v["encoders"]["gru"][ds]["experiments"]
+            .as_object()
+            .expect("gru");
+        assert_eq!(
+            cnn.keys().collect::<Vec<_>>(),
+            gru.keys().collect::<Vec<_>>(),
+            "{ds}"
+        );
+        for e in gru.values() {
+            let acc = e["mean_accuracy"].as_f64().expect("accuracy");
+            assert!((0.0..=1.0).contains(&acc));
+        }
+    }
+}
+
+/// The experiments beyond the paper (assets/suites/beyond.ron) on both datasets: their
+/// known classes and features as the suite says, every object judged.
+fn check_beyond(v: &serde_json::Value) {
+    for ds in ["accurate", "imprecise"] {
+        let b = &v["beyond"][ds];
+        let size = &b["A+size"];
+        assert_eq!(size["known"], serde_json::json!(["cube", "sphere"]));
+        assert_eq!(size["features"], "all+size");
+        let one = &b["cube only"];
+        assert_eq!(one["known"], serde_json::json!(["cube"]));
+        assert_eq!(one["features"], "all");
+        // the pretext classes are hidden: every cube dev episode is in the one class
+        assert_eq!(one["dev_accuracy"], 1.0, "{ds}");
+        for exp in [size, one] {
+            let candidates = exp["candidates"].as_object().expect("candidates");
+            assert_eq!(candidates.len(), 5, "{ds}: every object judged");
+            assert_eq!(candidates["small_cube"]["truth"], "known");
+        }
+        assert_eq!(one["candidates"]["sphere"]["truth"], "novel");
+    }
 }
 
 #[test]
@@ -262,7 +312,17 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
             assert_eq!(small["truth"], "known");
         }
     }
+    check_beyond(&v);
+    check_encoders(&v);
     let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    assert!(
+        report.contains("## Beyond the paper: a recurrent encoder"),
+        "the encoders' section is missing"
+    );
+    assert!(
+        report.contains("## Beyond the paper: a one-class start and size features"),
+        "the beyond suite's section is missing"
+    );
     assert!(
         report.contains("## Beyond the paper: decision rules and a calibrated threshold"),
         "the rules' section is missing"

@@ -13,6 +13,7 @@ use crate::gui::command::{ImportCommand, JobCommand, UiCommand};
 use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::gui::recent::{self, Recent};
+use crate::novelty::encoder::EncoderKind;
 use crate::novelty::experiment::{
     DEFAULT_THRESHOLD, DecisionRule, Protocol, ThresholdChoice, Truth,
 };
@@ -38,6 +39,7 @@ pub struct Form {
     alpha: f64,
     rule: DecisionRule,
     protocol: Protocol,
+    encoder: EncoderKind,
     seed: u64,
     epochs: usize,
     /// Whether training ends at `until_loss` (otherwise every epoch).
@@ -64,6 +66,7 @@ impl Default for Form {
             alpha: DEFAULT_ALPHA,
             rule: DecisionRule::Paper,
             protocol: Protocol::Reference,
+            encoder: EncoderKind::Cnn,
             seed: 0,
             epochs: 500,
             until_loss_on: false,
@@ -100,6 +103,7 @@ impl Form {
             }
         }
         self.protocol = c.protocol;
+        self.encoder = c.encoder;
         self.seed = c.seed;
         self.epochs = c.epochs;
         self.until_loss_on = c.until_loss.is_some();
@@ -131,6 +135,7 @@ impl Form {
             }),
             rule: self.rule,
             protocol: self.protocol,
+            encoder: self.encoder,
             seed: self.seed,
             epochs: self.epochs,
             until_loss: self.until_loss_on.then_some(self.until_loss),
@@ -263,6 +268,14 @@ fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
                 .show_ui(ui, |ui| {
                     for r in DecisionRule::ALL {
                         ui.selectable_value(&mut f.rule, r, r.name());
+                    }
+                });
+            ui.label("encoder");
+            egui::ComboBox::from_id_salt("encoder")
+                .selected_text(f.encoder.name())
+                .show_ui(ui, |ui| {
+                    for e in EncoderKind::ALL {
+                        ui.selectable_value(&mut f.encoder, e, e.name());
                     }
                 });
             ui.end_row();

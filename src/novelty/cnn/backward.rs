@@ -9,7 +9,7 @@ use crate::nn::{
 };
 
 /// Mean cross-entropy of `logits` (`[labels.len(), classes]`) and its gradient into `dl`.
-pub(super) fn softmax_cross_entropy(
+pub(crate) fn softmax_cross_entropy(
     logits: &[f32],
     labels: &[u32],
     classes: usize,

@@ -59,14 +59,16 @@ impl Cnn {
         ))
     }
 
-    /// Embeddings and logits of every episode of `x` (in chunks, without gradients).
+    /// Embeddings and logits of every episode of `x` (in chunks, without gradients); the
+    /// logits of the real classes only (no pretext classes).
     pub fn outputs(&self, x: &Encoded) -> Result<Outputs, CnnError> {
         const CHUNK: usize = 512;
         self.check_width(x)?;
         let d = Dims::new(&self.shape);
         let n = x.len();
         let mut embeddings = Vec::with_capacity(n * HIDDEN);
-        let mut logits = Vec::with_capacity(n * d.classes);
+        let real = self.real_classes();
+        let mut logits = Vec::with_capacity(n * real);
         let mut work = Work::new(&d, n.min(CHUNK), false);
         let par = pool_parallelism();
         let idx: Vec<u32> = (0..n.min(CHUNK) as u32).collect();
@@ -78,16 +80,18 @@ impl Cnn {
             arrange(&work.win, &idx[..b], &d, &mut work.x);
             self.forward_work(&mut work, b, par);
             embeddings.extend_from_slice(&work.h4[..b * HIDDEN]);
-            logits.extend_from_slice(&work.logits[..b * d.classes]);
+            for row in work.logits[..b * d.classes].chunks_exact(d.classes) {
+                logits.extend_from_slice(&row[..real]);
+            }
             start = end;
         }
         Ok(Outputs { embeddings, logits })
     }
 
-    /// Predicted class index of each episode (argmax of the logits; ties to the lowest).
+    /// Predicted real class of each episode (argmax of the logits; ties to the lowest).
     pub fn predict(&self, x: &Encoded) -> Result<Vec<u32>, CnnError> {
         let out = self.outputs(x)?;
-        Ok(argmax_rows(&out.logits, self.shape.classes))
+        Ok(argmax_rows(&out.logits, self.real_classes()))
     }
 }
 

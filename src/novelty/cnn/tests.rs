@@ -310,3 +310,44 @@ fn a_grown_head_keeps_the_embeddings_and_the_old_logits() {
         other.flat_weights().expect("w")
     );
 }
+
+#[test]
+fn pretext_classes_are_hidden_from_the_outputs_and_dropped_by_a_new_class() {
+    // one real class and three pretext classes
+    let full = Cnn::new(
+        CnnShape::new(190, 19, 4).expect("shape"),
+        Activation::Tanh,
+        4,
+    )
+    .expect("net");
+    let x = encoded(5, 190, 3);
+    let all = full.outputs(&x).expect("all");
+    let net = Cnn::new(full.shape, Activation::Tanh, 4)
+        .expect("net")
+        .with_pretext(3)
+        .expect("pretext");
+    assert_eq!(net.real_classes(), 1);
+    let one = net.outputs(&x).expect("one");
+    assert_eq!(one.embeddings, all.embeddings);
+    assert_eq!(
+        one.logits.len(),
+        5,
+        "one logit an episode: the real class's"
+    );
+    for (a, l) in all.logits.chunks(4).zip(&one.logits) {
+        assert_eq!(a[0], *l);
+    }
+    assert_eq!(net.predict(&x).expect("predict"), [0; 5]);
+    // a second real class: the real column kept, the pretext ones gone, one fresh column
+    let grown = net.with_one_more_class(9).expect("grown");
+    assert_eq!((grown.shape.classes, grown.pretext()), (2, 0));
+    let two = grown.outputs(&x).expect("two");
+    assert_eq!(two.embeddings, all.embeddings);
+    for (a, g) in all.logits.chunks(4).zip(two.logits.chunks(2)) {
+        assert_eq!(a[0], g[0]);
+        assert!(g[1].is_finite() && g[1] != a[1]);
+    }
+    // a head of pretext classes only has no real class
+    let bad = Cnn::new(full.shape, Activation::Tanh, 4).expect("net");
+    assert!(bad.with_pretext(4).is_err());
+}

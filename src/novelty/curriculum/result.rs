@@ -96,6 +96,8 @@ pub struct CurriculumResult {
     pub features: FeatureSet,
     /// Protocol.
     pub protocol: Protocol,
+    /// The network that encodes the episodes.
+    pub encoder: crate::novelty::encoder::EncoderKind,
     /// T as asked for: a number, or `auto:ALPHA`.
     pub threshold: String,
     /// Repetitions of every order.
@@ -126,6 +128,7 @@ impl CurriculumResult {
             strategy: spec.strategy,
             features: spec.features,
             protocol: spec.protocol,
+            encoder: spec.encoder,
             threshold: spec.threshold.to_string(),
             reps: spec.reps,
             seed: spec.seed,

@@ -7,9 +7,11 @@ use super::result::{RepRun, Stage};
 use super::{CurriculumSpec, Strategy};
 use crate::dataset::Dataset;
 use crate::dataset::encode::{Encoded, Standardizer};
-use crate::novelty::cnn::{Cnn, CnnShape, HIDDEN, argmax_rows};
+use crate::novelty::cnn::{Activation, CnnShape, HIDDEN, argmax_rows};
 use crate::novelty::detect::{Judgement, judge_with_floor, majority, spread};
+use crate::novelty::encoder::Encoder;
 use crate::novelty::experiment::{DEV_EPISODES, NoveltyError, Truth, encode_objects};
+use crate::novelty::pretext::{PRETEXT_CLASSES, pretext_set};
 use crate::novelty::rule::{
     DecisionRule, ThresholdChoice, calibration_rng, d_calibration_values, quantile_threshold,
 };
@@ -133,21 +135,38 @@ impl Prepared {
 /// The classes of a curriculum as they stand: each a list of object indices.
 type Classes = Vec<Vec<usize>>;
 
-/// Trains `cnn` on `classes` for one stage.
+/// A fresh network for `n` classes (seeded by `seed`); with one class, one that trains
+/// against its pretext classes (see [`crate::novelty::pretext`]).
+fn fresh_network(
+    p: &Prepared,
+    spec: &CurriculumSpec,
+    n: usize,
+    activation: Activation,
+    seed: u64,
+) -> Result<Encoder, NoveltyError> {
+    let pretext = if n == 1 { PRETEXT_CLASSES } else { 0 };
+    let shape = CnnShape::new(p.width, p.channels, n + pretext)?;
+    Ok(Encoder::new(spec.encoder, shape, activation, seed)?.with_pretext(pretext)?)
+}
+
+/// Trains `cnn` on `classes` for one stage (with its pretext classes, where it has them).
 fn train_stage(
     p: &Prepared,
     training: &Training,
-    cnn: &mut Cnn,
+    cnn: &mut Encoder,
     classes: &Classes,
     seed: u64,
 ) -> Result<(), NoveltyError> {
-    let (x, labels) = p.training_set(classes, &p.standardized);
+    let (mut x, mut labels) = p.training_set(classes, &p.standardized);
+    if cnn.pretext() > 0 {
+        (x, labels) = pretext_set(&x, p.channels);
+    }
     training.run(cnn, &x, &labels, seed)?;
     Ok(())
 }
 
 /// Share of `classes`' held-out episodes the network puts in their class.
-fn held_out_accuracy(p: &Prepared, cnn: &Cnn, classes: &Classes) -> Result<f64, NoveltyError> {
+fn held_out_accuracy(p: &Prepared, cnn: &Encoder, classes: &Classes) -> Result<f64, NoveltyError> {
     let (x, labels) = p.held_out(classes);
     let predicted = cnn.predict(&x)?;
     let right = predicted
@@ -170,7 +189,7 @@ struct Verdict {
 fn judge_candidate(
     p: &Prepared,
     spec: &CurriculumSpec,
-    cnn: &Cnn,
+    cnn: &Encoder,
     classes: &Classes,
     cand: usize,
     rng: &mut ChaCha8Rng,
@@ -235,7 +254,7 @@ fn report_stage(
     p: &Prepared,
     spec: &CurriculumSpec,
     training: &Training,
-    (stage, cnn, met): (usize, &Cnn, &[usize]),
+    (stage, cnn, met): (usize, &Encoder, &[usize]),
     verdict: Option<String>,
 ) -> Result<(), NoveltyError> {
     let mut embeddings = Vec::new();
@@ -288,10 +307,9 @@ pub(super) fn run_order(
     let mut classes: Classes = start.iter().map(|&o| vec![o]).collect();
     let rep_seed = episode_seed(spec.seed, rep as u64);
     let label = spec.orders[order].join("-");
-    let shape = |n: usize| CnnShape::new(p.width, p.channels, n);
     let activation = spec.protocol.activation();
     let seed0 = episode_seed(rep_seed, 0);
-    let mut cnn = Cnn::new(shape(classes.len())?, activation, seed0)?;
+    let mut cnn = fresh_network(p, spec, classes.len(), activation, seed0)?;
     let training = Training {
         protocol: spec.protocol,
         epochs: spec.epochs,
@@ -303,7 +321,7 @@ pub(super) fn run_order(
     train_stage(p, &training, &mut cnn, &classes, seed0)?;
     let start_classes = classes.clone();
     let start_dev_accuracy = held_out_accuracy(p, &cnn, &start_classes)?;
-    let report = |stage: usize, cnn: &Cnn, met: &[usize], verdict: Option<String>| {
+    let report = |stage: usize, cnn: &Encoder, met: &[usize], verdict: Option<String>| {
         report_stage(p, spec, &training, (stage, cnn, met), verdict)
     };
     report(0, &cnn, &start, None)?;
@@ -327,7 +345,7 @@ pub(super) fn run_order(
             classes[v.class].push(cand);
         }
         cnn = match (spec.strategy, novel) {
-            (Strategy::Retrain, _) => Cnn::new(shape(classes.len())?, activation, seed)?,
+            (Strategy::Retrain, _) => fresh_network(p, spec, classes.len(), activation, seed)?,
             (Strategy::Finetune, true) => cnn.with_one_more_class(seed)?,
             (Strategy::Finetune, false) => cnn,
         };

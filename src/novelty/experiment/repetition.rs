@@ -3,6 +3,8 @@
 //! on the known classes, evaluated on their dev-test episodes and judging every batch.
 
 use super::*;
+use crate::novelty::encoder::Encoder;
+use crate::novelty::pretext::{PRETEXT_CLASSES, pretext_set};
 use crate::novelty::rule::{
     DEFAULT_ALPHA, calibration_rng, d_calibration_values, quantile_threshold,
     score_calibration_values,
@@ -44,6 +46,8 @@ pub(super) struct Prepared {
     pub(super) train_eps: usize,
     pub(super) truth: Vec<Truth>,
     pub(super) shape: CnnShape,
+    /// The head's pretext classes: [`PRETEXT_CLASSES`] with one known class, else 0.
+    pub(super) pretext: usize,
 }
 
 pub(super) fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, NoveltyError> {
@@ -78,18 +82,33 @@ pub(super) fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, N
             }
         })
         .collect();
-    let shape = CnnShape::new(train_raw.width, spec.features.len(), known_idx.len())?;
+    // one known class trains against its pretext classes (a softmax of one is degenerate)
+    let pretext = if known_idx.len() == 1 {
+        PRETEXT_CLASSES
+    } else {
+        0
+    };
+    let (train, labels) = match pretext {
+        0 => (std.apply(&train_raw), class_labels(train_eps)),
+        _ => pretext_set(&std.apply(&train_raw), spec.features.len()),
+    };
+    let shape = CnnShape::new(
+        train_raw.width,
+        spec.features.len(),
+        known_idx.len() + pretext,
+    )?;
     Ok(Prepared {
         standardized: encoded.iter().map(|e| std.apply(e)).collect(),
-        train: std.apply(&train_raw),
+        train,
         dev: std.apply(&dev_raw),
-        labels: class_labels(train_eps),
+        labels,
         dev_labels: class_labels(DEV_EPISODES),
         known_idx,
         encoded,
         train_eps,
         truth,
         shape,
+        pretext,
     })
 }
 
@@ -185,7 +204,7 @@ type OodPairs = Vec<(Option<f64>, Option<f64>)>;
 /// Each OOD score's AUROC and FPR95 on standardized inputs: the known classes' dev-test
 /// episodes and the known-kind candidates against the truly novel candidates.
 pub(super) fn ood_scores(
-    cnn: &Cnn,
+    cnn: &Encoder,
     p: &Prepared,
     std_out: &[Outputs],
 ) -> Result<(OodPairs, OodModel), NoveltyError> {
@@ -264,9 +283,10 @@ pub(super) fn train_rep(
     p: &Prepared,
     rep: usize,
     observer: &dyn Observer,
-) -> Result<(Cnn, usize), NoveltyError> {
+) -> Result<(Encoder, usize), NoveltyError> {
     let seed = crate::seeds::episode_seed(spec.seed, rep as u64);
-    let mut cnn = Cnn::new(p.shape, spec.protocol.activation(), seed)?;
+    let mut cnn = Encoder::new(spec.encoder, p.shape, spec.protocol.activation(), seed)?
+        .with_pretext(p.pretext)?;
     let training = crate::novelty::training::Training {
         protocol: spec.protocol,
         epochs: spec.epochs,
@@ -287,7 +307,7 @@ pub(super) struct RepOutputs {
 }
 
 impl RepOutputs {
-    fn of(cnn: &Cnn, spec: &ExperimentSpec, p: &Prepared) -> Result<Self, NoveltyError> {
+    fn of(cnn: &Encoder, spec: &ExperimentSpec, p: &Prepared) -> Result<Self, NoveltyError> {
         let all = |inputs: &[Encoded]| -> Result<Vec<Outputs>, NoveltyError> {
             Ok(inputs
                 .iter()
@@ -350,7 +370,7 @@ impl RepOutputs {
         &self,
         spec: &ExperimentSpec,
         p: &Prepared,
-        cnn: &Cnn,
+        cnn: &Encoder,
         model: &OodModel,
         judgements: &[(u32, Judgement)],
         rep: usize,

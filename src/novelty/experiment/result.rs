@@ -97,6 +97,8 @@ pub struct ExperimentResult {
     pub rules: Vec<RuleResult>,
     /// Protocol.
     pub protocol: Protocol,
+    /// The network that encoded the episodes.
+    pub encoder: EncoderKind,
     /// Batch policy.
     pub batch: BatchPolicy,
     /// The seed the repetitions' seeds were derived from.
