@@ -11,7 +11,7 @@ use crate::dataset::encode::Encoded;
 
 /// Which network encodes the episodes; written and read as `"cnn"` or `"gru"`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase", try_from = "String")]
+#[serde(try_from = "String", into = "&'static str")]
 pub enum EncoderKind {
     /// The paper's 1D-CNN.
     #[default]
@@ -30,6 +30,12 @@ impl EncoderKind {
             Self::Cnn => "cnn",
             Self::Gru => "gru",
         }
+    }
+}
+
+impl From<EncoderKind> for &'static str {
+    fn from(e: EncoderKind) -> Self {
+        e.name()
     }
 }
 
@@ -132,5 +138,25 @@ impl Encoder {
             Self::Cnn(n) => n.train(x, labels, cfg, seed, on_epoch),
             Self::Gru(n) => n.train(x, labels, cfg, seed, on_epoch),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_encoder_is_written_and_read_back_by_its_name_in_ron_and_json() {
+        for kind in EncoderKind::ALL {
+            let ron = ron::to_string(&kind).expect("ron");
+            assert_eq!(ron, format!("\"{}\"", kind.name()));
+            assert_eq!(ron::from_str::<EncoderKind>(&ron).expect("read"), kind);
+            let json = serde_json::to_string(&kind).expect("json");
+            assert_eq!(
+                serde_json::from_str::<EncoderKind>(&json).expect("read"),
+                kind
+            );
+        }
+        assert!("lstm".parse::<EncoderKind>().is_err());
     }
 }
