@@ -36,6 +36,12 @@ pub const TRANSFORMS: [Transform; 3] = [
 /// Pretext classes a one-class start adds to the head.
 pub const PRETEXT_CLASSES: usize = TRANSFORMS.len();
 
+/// The pretext classes a head needs beside `known` real classes: [`PRETEXT_CLASSES`] for
+/// one (a softmax of one class is degenerate), none for more.
+pub fn pretext_classes_for(known: usize) -> usize {
+    if known == 1 { PRETEXT_CLASSES } else { 0 }
+}
+
 impl Transform {
     /// `row` (one episode of rows of `channels` features) transformed, appended to `out`.
     fn apply(self, row: &[f32], channels: usize, out: &mut Vec<f32>) {

@@ -11,7 +11,7 @@ use crate::novelty::cnn::{Activation, CnnShape, HIDDEN, argmax_rows};
 use crate::novelty::detect::{Judgement, judge_with_floor, majority, spread};
 use crate::novelty::encoder::Encoder;
 use crate::novelty::experiment::{DEV_EPISODES, NoveltyError, Truth, encode_objects};
-use crate::novelty::pretext::{PRETEXT_CLASSES, pretext_set};
+use crate::novelty::pretext::{pretext_classes_for, pretext_set};
 use crate::novelty::rule::{
     DecisionRule, ThresholdChoice, calibration_rng, d_calibration_values, quantile_threshold,
 };
@@ -144,7 +144,7 @@ fn fresh_network(
     activation: Activation,
     seed: u64,
 ) -> Result<Encoder, NoveltyError> {
-    let pretext = if n == 1 { PRETEXT_CLASSES } else { 0 };
+    let pretext = pretext_classes_for(n);
     let shape = CnnShape::new(p.width, p.channels, n + pretext)?;
     Ok(Encoder::new(spec.encoder, shape, activation, seed)?.with_pretext(pretext)?)
 }

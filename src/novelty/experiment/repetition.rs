@@ -4,7 +4,7 @@
 
 use super::*;
 use crate::novelty::encoder::Encoder;
-use crate::novelty::pretext::{PRETEXT_CLASSES, pretext_set};
+use crate::novelty::pretext::{pretext_classes_for, pretext_set};
 use crate::novelty::rule::{
     DEFAULT_ALPHA, calibration_rng, d_calibration_values, quantile_threshold,
     score_calibration_values,
@@ -46,7 +46,7 @@ pub(super) struct Prepared {
     pub(super) train_eps: usize,
     pub(super) truth: Vec<Truth>,
     pub(super) shape: CnnShape,
-    /// The head's pretext classes: [`PRETEXT_CLASSES`] with one known class, else 0.
+    /// The head's pretext classes: as [`pretext_classes_for`] says for the known classes.
     pub(super) pretext: usize,
 }
 
@@ -82,12 +82,7 @@ pub(super) fn prepare(ds: &Dataset, spec: &ExperimentSpec) -> Result<Prepared, N
             }
         })
         .collect();
-    // one known class trains against its pretext classes (a softmax of one is degenerate)
-    let pretext = if known_idx.len() == 1 {
-        PRETEXT_CLASSES
-    } else {
-        0
-    };
+    let pretext = pretext_classes_for(known_idx.len());
     let (train, labels) = match pretext {
         0 => (std.apply(&train_raw), class_labels(train_eps)),
         _ => pretext_set(&std.apply(&train_raw), spec.features.len()),
