@@ -10,12 +10,10 @@ use clap::Args;
 use stackplay::dataset::Dataset;
 use stackplay::dataset::encode::FeatureSet;
 use stackplay::novelty::curriculum::{
-    CurriculumResult, CurriculumSpec, OrderResult, Strategy, orders_named, run_curriculum,
-    total_epochs,
+    CurriculumRequest, CurriculumResult, OrderResult, Strategy, run_curriculum, total_epochs,
+    write_result,
 };
-use stackplay::novelty::experiment::{
-    DEFAULT_THRESHOLD, EncoderKind, Protocol, ThresholdChoice, Truth,
-};
+use stackplay::novelty::experiment::{EncoderKind, Protocol, ThresholdChoice, Truth};
 
 /// `curriculum --dataset D --start cube,sphere --order cylinder,capsule,small_cube|all`.
 #[derive(Debug, Clone, Args)]
@@ -76,26 +74,33 @@ pub struct CurriculumArgs {
     pub rerun: super::RerunArgs,
 }
 
+impl CurriculumArgs {
+    /// The request these arguments make (the same a window script makes).
+    fn request(&self) -> CurriculumRequest {
+        CurriculumRequest {
+            dataset: self.dataset.clone(),
+            start: self.start.clone(),
+            order: self.order.clone(),
+            strategy: self.strategy,
+            threshold: self.threshold,
+            features: self.features,
+            protocol: self.protocol,
+            encoder: self.encoder,
+            reps: self.reps,
+            seed: self.seed,
+            epochs: self.epochs,
+            until_loss: self.until_loss,
+            threads: self.threads,
+            out: self.out.clone(),
+        }
+    }
+}
+
 /// Runs the curriculum and prints (or writes) its results.
 pub fn run(args: &CurriculumArgs) -> Result<()> {
-    let ds = Dataset::load(&args.dataset)?;
-    let spec = CurriculumSpec {
-        start: args.start.clone(),
-        orders: orders_named(&args.order, &args.start, &ds),
-        strategy: args.strategy,
-        features: args.features,
-        protocol: args.protocol,
-        encoder: args.encoder,
-        threshold: args
-            .threshold
-            .unwrap_or(ThresholdChoice::Fixed(DEFAULT_THRESHOLD)),
-        reps: args.reps,
-        seed: args.seed,
-        epochs: args.epochs,
-        until_loss: args.until_loss,
-        threads: args.threads,
-    };
-    spec.validate(&ds)?;
+    let request = args.request();
+    let ds = Dataset::load(&request.dataset)?;
+    let spec = request.spec(&ds)?;
     let recorder = args.rerun.open("stackplay curriculum")?;
     let stop = stackplay::observe::StopSignal::ctrl_c()?;
     let bar = super::Bar::new(
@@ -111,13 +116,11 @@ pub fn run(args: &CurriculumArgs) -> Result<()> {
     let result = run_curriculum(&ds, &spec, &observers)?;
     bar.bar.finish_and_clear();
     super::finish_recording(recorder)?;
-    let json = serde_json::to_string_pretty(&result)?;
-    if let Some(dir) = &args.out {
-        std::fs::create_dir_all(dir)?;
-        stackplay::fsutil::write_file_atomic(&dir.join("curriculum.json"), json.as_bytes())?;
+    if let Some(dir) = &request.out {
+        write_result(&result, dir)?;
     }
     if args.json {
-        println!("{json}");
+        println!("{}", serde_json::to_string_pretty(&result)?);
     } else {
         print!("{}", format_curriculum(&result));
     }

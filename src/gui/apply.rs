@@ -13,7 +13,7 @@ use std::sync::atomic::Ordering;
 
 use super::Speed;
 use super::command::{JobCommand, Play, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
-use super::jobs::{Jobs, eval, novelty, train};
+use super::jobs::{Jobs, curriculum, eval, novelty, train};
 use super::panels::PanelState;
 use super::session::{Actor, Player, Session};
 use super::view::Orbit;
@@ -135,7 +135,8 @@ fn apply_job(world: &mut World, command: JobCommand) {
         c @ (JobCommand::Train(_)
         | JobCommand::ResumeTrain(_)
         | JobCommand::Evaluate(_)
-        | JobCommand::Novelty(_)) => start_job(world, &c),
+        | JobCommand::Novelty(_)
+        | JobCommand::Curriculum(_)) => start_job(world, &c),
     }
 }
 
@@ -149,6 +150,7 @@ fn start_job(world: &mut World, c: &JobCommand) {
         JobCommand::ResumeTrain(t) => train::start(&mut jobs, &scene, t, true),
         JobCommand::Evaluate(e) => eval::start(&mut jobs, &scene, e),
         JobCommand::Novelty(n) => novelty::start(&mut jobs, n),
+        JobCommand::Curriculum(c) => curriculum::start(&mut jobs, c),
         _ => Ok(()),
     };
     match started {

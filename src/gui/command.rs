@@ -9,6 +9,7 @@ use bevy::prelude::Message;
 use serde::Deserialize;
 
 use crate::agents::td3::Algorithm;
+use crate::novelty::curriculum::CurriculumRequest;
 use crate::novelty::request::NoveltyRequest;
 
 /// A request to the workbench, applied in one place (`apply`).
@@ -85,6 +86,8 @@ pub enum JobCommand {
     Evaluate(EvalCommand),
     /// Detect novelty in a dataset (the novelty panel's Start).
     Novelty(NoveltyRequest),
+    /// Run a curriculum on a dataset (the novelty panel's curriculum tab).
+    Curriculum(CurriculumRequest),
     /// Import original VoxSim logs into a dataset directory.
     ImportVoxsim(ImportCommand),
     /// Stop the running job (training leaves a checkpoint).
@@ -270,6 +273,7 @@ enum ScriptLine {
     ResumeTrain(TrainCommand),
     Evaluate(EvalCommand),
     Novelty(NoveltyRequest),
+    Curriculum(CurriculumRequest),
     ImportVoxsim(ImportCommand),
     StopJob,
     PauseJob(bool),
@@ -308,6 +312,7 @@ impl From<ScriptLine> for UiCommand {
             L::ResumeTrain(t) => Job(JobCommand::ResumeTrain(t)),
             L::Evaluate(e) => Job(JobCommand::Evaluate(e)),
             L::Novelty(n) => Job(JobCommand::Novelty(n)),
+            L::Curriculum(c) => Job(JobCommand::Curriculum(c)),
             L::ImportVoxsim(i) => Job(JobCommand::ImportVoxsim(i)),
             L::StopJob => Job(JobCommand::Stop),
             L::PauseJob(p) => Job(JobCommand::Pause(p)),
@@ -363,6 +368,11 @@ impl JobCommand {
                 dataset: at(n.dataset),
                 out: n.out.map(at),
                 ..n
+            }),
+            Self::Curriculum(c) => Self::Curriculum(CurriculumRequest {
+                dataset: at(c.dataset),
+                out: c.out.map(at),
+                ..c
             }),
             Self::ImportVoxsim(i) => Self::ImportVoxsim(ImportCommand {
                 dir: at(i.dir),

@@ -2,8 +2,11 @@
 //! evaluation, novelty), a HUD and the outcome banner over the scene, and the running job's
 //! progress at the bottom. Panels only draw and ask: every button pushes a `UiCommand`.
 
+mod curriculum;
+mod embeddings;
 mod evaluation;
 mod novelty;
+mod novelty_form;
 mod novelty_scores;
 mod plots;
 mod training;
@@ -48,6 +51,10 @@ impl PanelState {
             }
             JobCommand::Novelty(n) => {
                 self.novelty.set(n);
+                self.tab = Panel::Novelty;
+            }
+            JobCommand::Curriculum(c) => {
+                self.novelty.set_curriculum(c);
                 self.tab = Panel::Novelty;
             }
             _ => {}
@@ -226,6 +233,10 @@ fn progress(jobs: &Jobs, kind: super::jobs::JobKind) -> (u64, u64) {
         }
         JobKind::Novelty => {
             let f = read(&jobs.novelty);
+            (f.epochs_done, f.epochs_total)
+        }
+        JobKind::Curriculum => {
+            let f = read(&jobs.curriculum);
             (f.epochs_done, f.epochs_total)
         }
     }

@@ -13,6 +13,7 @@
 //! candidate, whatever its verdict) is of its kind. The same repetition seeds the same
 //! first network in every order, so orders compare pairwise.
 
+mod request;
 mod result;
 mod stage;
 
@@ -26,6 +27,7 @@ use crate::dataset::Dataset;
 use crate::dataset::encode::FeatureSet;
 use crate::observe::Observer;
 
+pub use request::{CurriculumRequest, RESULT_FILE, write_result};
 pub use result::{CurriculumResult, OrderResult, RepRun, Stage, StageSummary};
 use stage::{Prepared, run_order};
 

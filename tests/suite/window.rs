@@ -47,7 +47,8 @@ fn gui(dir: &Path, script: &str, extra: &[&str]) -> (serde_json::Value, String) 
     std::fs::write(&script_path, script).expect("script");
     let stats = dir.join("stats.json");
     let o = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 1280x800x24"])
+        // tall enough for a window made larger with --size
+        .args(["-a", "-s", "-screen 0 1280x1100x24"])
         .arg(env!("CARGO_BIN_EXE_stackplay"))
         .args(["gui", "--scene"])
         .arg(&scene)
@@ -518,6 +519,88 @@ fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
     assert!(
         threshold > 200,
         "the strip plot's threshold line is missing ({threshold} pixels)"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A dataset of the centred policy's episodes: two start classes and two candidates (the
+/// small cube of a known kind), written where a script finds it.
+fn curriculum_dataset(dir: &Path) -> PathBuf {
+    use stackplay::dataset::{Dataset, Provenance};
+    let sc = common::paper_scene();
+    let objects = vec![
+        common::centred_object(&sc, "cube", 60, 3),
+        common::centred_object(&sc, "sphere", 60, 3),
+        common::centred_object(&sc, "cylinder", 30, 5),
+        common::centred_object(&sc, "small_cube", 30, 5),
+    ];
+    let path = dir.join("ds");
+    Dataset::new(Provenance::default(), objects)
+        .expect("dataset")
+        .write(&path)
+        .expect("write the dataset");
+    path
+}
+
+#[test]
+fn the_curriculum_tab_shows_every_stage_and_writes_what_the_cli_writes() {
+    let dir = tmp("curriculum");
+    let dataset = curriculum_dataset(&dir);
+    let script = r#"[
+        Curriculum(dataset: "ds", start: ["cube", "sphere"], order: "cylinder,small_cube",
+                   reps: 2, epochs: 20, seed: 4, out: "panel"),
+        WaitJob,
+        Screenshot("curriculum.png"),
+        Quit,
+    ]"#;
+    let (stats, err) = gui(&dir, script, &["--size", "1280x1100"]);
+    assert_eq!(
+        job_statuses(&stats),
+        [pair("curriculum", "finished")],
+        "{stats}\n{err}"
+    );
+    let cli = dir.join("cli");
+    ok(&[
+        "curriculum",
+        "--dataset",
+        s(&dataset),
+        "--start",
+        "cube,sphere",
+        "--order",
+        "cylinder,small_cube",
+        "--reps",
+        "2",
+        "--epochs",
+        "20",
+        "--seed",
+        "4",
+        "--quiet",
+        "--out",
+        s(&cli),
+    ]);
+    let read = |d: &Path| std::fs::read(d.join("curriculum.json")).expect("curriculum.json");
+    assert_eq!(
+        read(&dir.join("panel")),
+        read(&cli),
+        "the curriculum tab and `stackplay curriculum` wrote different results"
+    );
+    let png = dir.join("curriculum.png");
+    // the held-out accuracy over the stages, on every class and on the start classes
+    for (what, rgb) in [
+        ("every class", [230, 160, 0]),
+        ("start classes", [0, 150, 130]),
+    ] {
+        let n = line_pixels(&png, rgb);
+        assert!(
+            n > 200,
+            "the held-out line of {what} is missing ({n} pixels)"
+        );
+    }
+    // the last stage's scatter: the sphere's filled points beside its legend entry (~30)
+    let sphere = line_pixels(&png, [44, 160, 44]);
+    assert!(
+        sphere > 100,
+        "the stage's embeddings are missing ({sphere} sphere pixels)"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,8 +1,10 @@
-//! The window's long work: training, evaluation and novelty runs, each on a worker thread
-//! that calls the same library function as its CLI command and reports through the same
-//! observer. The frame thread only starts jobs, reads their feeds and asks them to pause or
-//! stop. One job runs at a time; starting another while one runs is refused with a message.
+//! The window's long work: training, evaluation, novelty runs and curricula, each on a
+//! worker thread that calls the same library function as its CLI command and reports
+//! through the same observer. The frame thread only starts jobs, reads their feeds and asks
+//! them to pause or stop. One job runs at a time; starting another while one runs is
+//! refused with a message.
 
+pub mod curriculum;
 pub mod eval;
 pub mod novelty;
 pub mod train;
@@ -24,6 +26,7 @@ pub enum JobKind {
     Train,
     Evaluate,
     Novelty,
+    Curriculum,
 }
 
 impl JobKind {
@@ -33,6 +36,7 @@ impl JobKind {
             Self::Train => "training",
             Self::Evaluate => "evaluation",
             Self::Novelty => "novelty run",
+            Self::Curriculum => "curriculum",
         }
     }
 }
@@ -204,6 +208,7 @@ pub struct Jobs {
     pub train: Feed<train::TrainFeed>,
     pub eval: Feed<eval::EvalFeed>,
     pub novelty: Feed<novelty::NoveltyFeed>,
+    pub curriculum: Feed<curriculum::CurriculumFeed>,
     /// Training runs at real speed while set, so its attempts can be followed.
     pub watch: Arc<AtomicBool>,
     /// The recording jobs go to, while the recording toggle is on.

@@ -14,6 +14,7 @@ use crate::novelty::experiment::{
     write_all_outputs,
 };
 use crate::novelty::request::NoveltyRequest;
+use crate::observe::reports::EmbeddingRow;
 use crate::observe::{Observer, Observers, Report};
 
 /// One finished repetition, as the panel shows it.
@@ -78,23 +79,7 @@ impl Observer for NoveltyObserver {
         match report {
             Report::CnnEpoch { units, .. } => super::read(&self.feed).epochs_done += *units as u64,
             Report::NoveltyRep(r) => {
-                let values: Vec<f32> = r.embeddings.iter().flat_map(|e| e.values.clone()).collect();
-                let dim = r.embeddings.first().map_or(0, |e| e.values.len());
-                let xy = if dim >= 2 {
-                    crate::analysis::pca::project(&values, dim, 2)
-                } else {
-                    Vec::new()
-                };
-                let scatter = r
-                    .embeddings
-                    .iter()
-                    .zip(xy.chunks_exact(2))
-                    .map(|(e, p)| ScatterPoint {
-                        object: e.object,
-                        episode: e.episode,
-                        xy: [f64::from(p[0]), f64::from(p[1])],
-                    })
-                    .collect();
+                let scatter = project(r.embeddings);
                 let mut f = super::read(&self.feed);
                 if let Some(x) = f.experiments.iter_mut().find(|x| x.name == r.experiment) {
                     x.done.push(LiveRep {
@@ -113,6 +98,25 @@ impl Observer for NoveltyObserver {
     fn should_stop(&self) -> bool {
         self.control.stop.is_raised()
     }
+}
+
+/// Embeddings projected on their own first two principal components (none where they
+/// have fewer than two dimensions).
+pub fn project(rows: &[EmbeddingRow]) -> Vec<ScatterPoint> {
+    let values: Vec<f32> = rows.iter().flat_map(|e| e.values.clone()).collect();
+    let dim = rows.first().map_or(0, |e| e.values.len());
+    if dim < 2 {
+        return Vec::new();
+    }
+    let xy = crate::analysis::pca::project(&values, dim, 2);
+    rows.iter()
+        .zip(xy.chunks_exact(2))
+        .map(|(e, p)| ScatterPoint {
+            object: e.object,
+            episode: e.episode,
+            xy: [f64::from(p[0]), f64::from(p[1])],
+        })
+        .collect()
 }
 
 fn view(spec: &ExperimentSpec) -> ExperimentView {
@@ -140,13 +144,14 @@ pub fn start(jobs: &mut Jobs, cmd: &NoveltyRequest) -> Result<(), String> {
     let recorder = jobs.recorder();
     *super::read(&feed) = NoveltyFeed {
         title: format!(
-            "{}: {} ({} reps, rule {}, T = {}, {} protocol, seed {})",
+            "{}: {} ({} reps, {} encoder, rule {}, T = {}, {} protocol, seed {})",
             cmd.dataset.display(),
             cmd.suite.as_ref().map_or_else(
                 || format!("known {}", cmd.known.join(", ")),
                 |s| format!("suite {s}")
             ),
             cmd.reps,
+            cmd.encoder.name(),
             cmd.rule,
             specs
                 .first()
@@ -208,6 +213,10 @@ pub fn start(jobs: &mut Jobs, cmd: &NoveltyRequest) -> Result<(), String> {
             .map(|r| format!("{} {:.2}", r.name, r.mean_accuracy))
             .collect();
         let place = out.map_or_else(String::new, |d| format!("; written to {}", d.display()));
-        JobEnd::finished(format!("novelty: mean accuracy {}{place}", mean.join(", ")))
+        JobEnd::finished(format!(
+            "novelty ({} encoder): mean accuracy {}{place}",
+            cmd.encoder.name(),
+            mean.join(", ")
+        ))
     })
 }

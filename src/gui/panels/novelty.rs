@@ -1,312 +1,39 @@
 //! The novelty panel: a dataset, known classes, features, repetitions, threshold, protocol
-//! and seed; one experiment or the suite. Results fill in as repetitions finish: verdicts
-//! and D per candidate against T, the dev-test confusion, the dataset's CCA table, the
-//! embeddings' PCA scatter, the OOD scores, and for a suite the accuracy bars.
+//! and seed (the form, `novelty_form`); one experiment or the suite, or in the curriculum
+//! tab a curriculum (`curriculum`). An experiment's results fill in as repetitions finish:
+//! verdicts and D per candidate against T, the dev-test confusion, the dataset's CCA table,
+//! the embeddings' PCA scatter, the OOD scores, and for a suite the accuracy bars.
 
 use bevy_egui::egui;
 use egui_plot::{Bar, BarChart, HLine, Legend, Line, MarkerShape, Plot, PlotPoints, Points};
 
+use super::novelty_form::{Mode, dataset_ui, form_ui};
 use super::plots::{self, THRESHOLD_LINE};
 use crate::analysis::stats::wilson_ci95;
 use crate::dataset::encode::FeatureSet;
-use crate::gui::command::{ImportCommand, JobCommand, UiCommand};
+use crate::gui::command::{JobCommand, UiCommand};
 use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
 use crate::gui::jobs::{JobKind, Jobs, read};
-use crate::gui::recent::{self, Recent};
-use crate::novelty::encoder::EncoderKind;
-use crate::novelty::experiment::{
-    DEFAULT_THRESHOLD, DecisionRule, Protocol, ThresholdChoice, Truth,
-};
-use crate::novelty::request::NoveltyRequest;
-use crate::novelty::rule::DEFAULT_ALPHA;
+use crate::novelty::experiment::Truth;
 
-/// A dataset path and when its manifest was written.
-type DatasetKey = (String, Option<std::time::SystemTime>);
-
-/// The novelty form.
-#[derive(Debug, Clone)]
-pub struct Form {
-    dataset: String,
-    /// The dataset's objects (or why they could not be read), read again when the path or
-    /// its manifest changes: a dataset written after its path was typed in shows up.
-    objects: Option<(DatasetKey, Result<Vec<String>, String>)>,
-    known: Vec<String>,
-    features: FeatureSet,
-    reps: usize,
-    threshold: f64,
-    /// Whether T is calibrated on the known classes (at share `alpha`) instead of fixed.
-    auto: bool,
-    alpha: f64,
-    rule: DecisionRule,
-    protocol: Protocol,
-    encoder: EncoderKind,
-    seed: u64,
-    epochs: usize,
-    /// Whether training ends at `until_loss` (otherwise every epoch).
-    until_loss_on: bool,
-    until_loss: f32,
-    out: String,
-    voxsim: [String; 3],
-    /// The experiment shown.
-    shown: usize,
-    /// Dataset directories under the working directory.
-    recent: Recent,
-}
-
-impl Default for Form {
-    fn default() -> Self {
-        Self {
-            dataset: "datasets/mine".to_owned(),
-            objects: None,
-            known: Vec::new(),
-            features: FeatureSet::All,
-            reps: 10,
-            threshold: DEFAULT_THRESHOLD,
-            auto: false,
-            alpha: DEFAULT_ALPHA,
-            rule: DecisionRule::Paper,
-            protocol: Protocol::Reference,
-            encoder: EncoderKind::Cnn,
-            seed: 0,
-            epochs: 500,
-            until_loss_on: false,
-            until_loss: 1e-3,
-            out: String::new(),
-            voxsim: [String::new(), String::new(), "datasets/voxsim".to_owned()],
-            shown: 0,
-            recent: Recent::new(crate::dataset::MANIFEST_FILE),
-        }
-    }
-}
-
-impl Form {
-    /// Shows what `c` asked for (a script's job, as if typed in).
-    pub fn set(&mut self, c: &NoveltyRequest) {
-        self.dataset = c.dataset.display().to_string();
-        if c.suite.is_none() {
-            self.known = c.known.clone();
-        }
-        self.features = c.features;
-        self.reps = c.reps;
-        self.rule = c.rule;
-        match c
-            .threshold
-            .unwrap_or_else(|| ThresholdChoice::default_for(c.rule))
-        {
-            ThresholdChoice::Fixed(t) => {
-                self.threshold = t;
-                self.auto = false;
-            }
-            ThresholdChoice::Auto { alpha } => {
-                self.alpha = alpha;
-                self.auto = true;
-            }
-        }
-        self.protocol = c.protocol;
-        self.encoder = c.encoder;
-        self.seed = c.seed;
-        self.epochs = c.epochs;
-        self.until_loss_on = c.until_loss.is_some();
-        if let Some(l) = c.until_loss {
-            self.until_loss = l;
-        }
-        self.out = c
-            .out
-            .as_ref()
-            .map(|p| p.display().to_string())
-            .unwrap_or_default();
-    }
-
-    fn command(&self, suite: Option<&str>) -> NoveltyRequest {
-        NoveltyRequest {
-            dataset: self.dataset.clone().into(),
-            known: if suite.is_some() {
-                Vec::new()
-            } else {
-                self.known.clone()
-            },
-            suite: suite.map(str::to_owned),
-            features: self.features,
-            reps: self.reps,
-            threshold: Some(if self.auto {
-                ThresholdChoice::Auto { alpha: self.alpha }
-            } else {
-                ThresholdChoice::Fixed(self.threshold)
-            }),
-            rule: self.rule,
-            protocol: self.protocol,
-            encoder: self.encoder,
-            seed: self.seed,
-            epochs: self.epochs,
-            until_loss: self.until_loss_on.then_some(self.until_loss),
-            out: (!self.out.trim().is_empty()).then(|| self.out.clone().into()),
-            ..NoveltyRequest::default()
-        }
-    }
-
-    /// The dataset's object names, read again when the path or its manifest changed.
-    fn objects(&mut self) -> Result<Vec<String>, String> {
-        let dir = std::path::Path::new(&self.dataset);
-        let key = (
-            self.dataset.clone(),
-            std::fs::metadata(dir.join(crate::dataset::MANIFEST_FILE))
-                .and_then(|m| m.modified())
-                .ok(),
-        );
-        let stale = self.objects.as_ref().is_none_or(|(k, _)| *k != key);
-        if stale {
-            let names = crate::dataset::Dataset::load(dir)
-                .map(|ds| ds.objects.iter().map(|o| o.name.clone()).collect())
-                .map_err(|e| e.to_string());
-            self.objects = Some((key, names));
-        }
-        self.objects
-            .as_ref()
-            .map_or_else(|| Ok(Vec::new()), |(_, names)| names.clone())
-    }
-}
-
-fn dataset_ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiCommand>) {
-    ui.horizontal(|ui| {
-        ui.label("dataset");
-        ui.text_edit_singleline(&mut f.dataset);
-        let last = read(&jobs.eval).written.clone();
-        if let Some(p) = last
-            && ui
-                .button("last evaluation")
-                .on_hover_text(p.display().to_string())
-                .clicked()
-        {
-            f.dataset = p.display().to_string();
-        }
-        recent::combo(ui, "recent-datasets", &mut f.recent, &mut f.dataset);
-    });
-    egui::CollapsingHeader::new("import VoxSim logs").show(ui, |ui| {
-        for (label, text) in ["folder", "prefix", "to"].iter().zip(f.voxsim.iter_mut()) {
-            ui.horizontal(|ui| {
-                ui.label(*label);
-                ui.text_edit_singleline(text);
-            });
-        }
-        if ui.button("Import").clicked() {
-            let [dir, prefix, to] = f.voxsim.clone();
-            out.push(UiCommand::Job(JobCommand::ImportVoxsim(ImportCommand {
-                dir: dir.into(),
-                prefix,
-                out: to.clone().into(),
-            })));
-            f.dataset = to;
-        }
-    });
-}
-
-fn form_ui(ui: &mut egui::Ui, f: &mut Form) {
-    let names = f.objects();
-    match &names {
-        Ok(names) => {
-            f.known.retain(|k| names.contains(k));
-            ui.horizontal_wrapped(|ui| {
-                ui.label("known classes");
-                for n in names {
-                    let mut on = f.known.contains(n);
-                    if ui.checkbox(&mut on, n).changed() {
-                        if on {
-                            f.known.push(n.clone());
-                        } else {
-                            f.known.retain(|k| k != n);
-                        }
-                    }
-                }
-            });
-        }
-        Err(e) => {
-            ui.colored_label(egui::Color32::from_rgb(255, 200, 80), e);
-        }
-    }
-    egui::Grid::new("novelty-form")
-        .num_columns(4)
-        .show(ui, |ui| {
-            ui.label("features");
-            ui.horizontal(|ui| {
-                ui.radio_value(&mut f.features, FeatureSet::All, "all");
-                ui.radio_value(&mut f.features, FeatureSet::NoVoxml, "without VoxML");
-                ui.radio_value(&mut f.features, FeatureSet::AllSize, "all + size");
-            });
-            ui.label("protocol");
-            egui::ComboBox::from_id_salt("protocol")
-                .selected_text(f.protocol.name())
-                .show_ui(ui, |ui| {
-                    for p in Protocol::ALL {
-                        ui.selectable_value(&mut f.protocol, p, p.name());
-                    }
-                });
-            ui.end_row();
-            ui.label("repetitions");
-            ui.add(egui::DragValue::new(&mut f.reps).range(1..=100));
-            ui.label("threshold T");
-            ui.horizontal(|ui| {
-                ui.add_enabled(
-                    !f.auto,
-                    egui::DragValue::new(&mut f.threshold)
-                        .range(0.0..=1e6)
-                        .speed(0.5),
-                );
-                ui.checkbox(&mut f.auto, "auto").on_hover_text(
-                    "calibrate T on the known classes alone: at most this share of their held-out batches judged novel",
-                );
-                ui.add_enabled(
-                    f.auto,
-                    egui::DragValue::new(&mut f.alpha)
-                        .range(0.001..=0.5)
-                        .speed(0.005),
-                );
-            });
-            ui.end_row();
-            ui.label("decision rule");
-            egui::ComboBox::from_id_salt("rule")
-                .selected_text(f.rule.name())
-                .show_ui(ui, |ui| {
-                    for r in DecisionRule::ALL {
-                        ui.selectable_value(&mut f.rule, r, r.name());
-                    }
-                });
-            ui.label("encoder");
-            egui::ComboBox::from_id_salt("encoder")
-                .selected_text(f.encoder.name())
-                .show_ui(ui, |ui| {
-                    for e in EncoderKind::ALL {
-                        ui.selectable_value(&mut f.encoder, e, e.name());
-                    }
-                });
-            ui.end_row();
-            ui.label("seed");
-            ui.add(egui::DragValue::new(&mut f.seed));
-            ui.label("epochs");
-            ui.add(egui::DragValue::new(&mut f.epochs).range(1..=10_000));
-            ui.end_row();
-            ui.checkbox(&mut f.until_loss_on, "until loss")
-                .on_hover_text(
-                    "end each repetition's training once an epoch's mean loss reaches this",
-                );
-            ui.add_enabled(
-                f.until_loss_on,
-                egui::DragValue::new(&mut f.until_loss)
-                    .range(1e-6..=10.0)
-                    .speed(1e-4)
-                    .max_decimals(6),
-            );
-            ui.end_row();
-            ui.label("write to");
-            ui.add(egui::TextEdit::singleline(&mut f.out).hint_text("(nowhere)"));
-            ui.end_row();
-        });
-}
+pub use super::novelty_form::Form;
 
 /// Draws the panel.
 pub fn ui(ui: &mut egui::Ui, f: &mut Form, jobs: &Jobs, out: &mut Vec<UiCommand>) {
     ui.heading("Novelty");
+    ui.horizontal(|ui| {
+        ui.selectable_value(&mut f.mode, Mode::Experiments, "Experiments");
+        ui.selectable_value(&mut f.mode, Mode::Curriculum, "Curriculum")
+            .on_hover_text(
+                "the classifier meets candidates one at a time and learns each class it finds",
+            );
+    });
     dataset_ui(ui, f, jobs, out);
     form_ui(ui, f);
+    if f.mode == Mode::Curriculum {
+        super::curriculum::ui(ui, f, jobs, out);
+        return;
+    }
     let running = jobs.running() == Some(JobKind::Novelty);
     ui.horizontal(|ui| {
         if ui
@@ -524,7 +251,13 @@ fn experiment_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
             }
         }
     });
-    scatter(ui, feed, x);
+    super::embeddings::scatter(
+        ui,
+        &format!("pca-{}", x.name),
+        &feed.objects,
+        &x.scatter,
+        |n| x.known.iter().any(|k| k == n),
+    );
     if let Some(r) = &x.result {
         super::novelty_scores::scores_ui(ui, r);
     }
@@ -548,69 +281,6 @@ fn confusion_ui(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
     }
     let max = sum.iter().flatten().copied().fold(0.0, f64::max);
     plots::heat_map(ui, &classes, &classes, &sum, max, |v| format!("{v:.0}"));
-}
-
-/// The latest repetition's embeddings on their first two principal components: known
-/// classes filled, candidates hollow; hovering a point names its object and episode. Each
-/// class is thinned to one point per screen point of the last frame (see
-/// [`plots::thin_indices`]): thousands of episodes often lie on a few spots, and a software
-/// renderer would otherwise draw every marker each frame.
-fn scatter(ui: &mut egui::Ui, feed: &NoveltyFeed, x: &ExperimentView) {
-    let id = format!("pca-{}", x.name);
-    let cell = plots::last_cell(ui, &id);
-    let series: Vec<(String, Vec<[f64; 2]>, Vec<u32>)> = feed
-        .objects
-        .iter()
-        .enumerate()
-        .map(|(o, name)| {
-            let (pts, eps): (Vec<[f64; 2]>, Vec<u32>) = x
-                .scatter
-                .iter()
-                .filter(|p| p.object == o)
-                .map(|p| (p.xy, p.episode))
-                .unzip();
-            let keep = match cell {
-                Some(c) => plots::thin_indices(&pts, c),
-                None => (0..pts.len()).collect(),
-            };
-            let (pts, eps) = keep.iter().map(|&i| (pts[i], eps[i])).unzip();
-            (name.clone(), pts, eps)
-        })
-        .collect();
-    let lookup: Vec<(String, Vec<u32>)> = series
-        .iter()
-        .map(|(n, _, e)| (n.clone(), e.clone()))
-        .collect();
-    let shown = Plot::new(&id)
-        .height(260.0)
-        .legend(Legend::default())
-        .x_axis_label("PC 1")
-        .y_axis_label("PC 2")
-        .label_formatter(move |pos| match pos {
-            egui_plot::HoverPosition::NearDataPoint {
-                plot_name, index, ..
-            } => {
-                let ep = lookup
-                    .iter()
-                    .find(|(n, _)| n == plot_name)
-                    .and_then(|(_, e)| e.get(*index))?;
-                Some(format!("{plot_name}, episode {ep}"))
-            }
-            egui_plot::HoverPosition::Elsewhere { .. } => None,
-        })
-        .show(ui, |p| {
-            for (o, (name, pts, _)) in series.into_iter().enumerate() {
-                let known = x.known.contains(&name);
-                p.points(
-                    Points::new(name, PlotPoints::from(pts))
-                        .color(plots::colour(o))
-                        .filled(known)
-                        .shape(MarkerShape::Circle)
-                        .radius(3.0),
-                );
-            }
-        });
-    plots::keep_cell(ui, &id, &shown.transform);
 }
 
 /// Mean accuracy per experiment with its 95% interval, with and without VoxML side by side.

@@ -13,6 +13,10 @@ pub const TRAIN_LINE: egui::Color32 = egui::Color32::from_rgb(255, 140, 0);
 pub const EVAL_LINE: egui::Color32 = egui::Color32::from_rgb(0, 200, 255);
 /// The threshold T in the novelty panel's strip plot.
 pub const THRESHOLD_LINE: egui::Color32 = egui::Color32::from_rgb(160, 32, 240);
+/// The curriculum's held-out accuracy on every class, stage by stage.
+pub const HELD_OUT_LINE: egui::Color32 = egui::Color32::from_rgb(230, 160, 0);
+/// The curriculum's held-out accuracy on the start classes, stage by stage.
+pub const START_LINE: egui::Color32 = egui::Color32::from_rgb(0, 150, 130);
 /// The raw values under a running mean.
 pub const RAW: egui::Color32 = egui::Color32::from_rgb(150, 150, 160);
 
