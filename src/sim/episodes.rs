@@ -360,14 +360,21 @@ pub fn run_attempts<P: Policy>(
     Ok(rows)
 }
 
+/// A vector step with autoreset: the step, and the next episode's first observation where
+/// the step ended one.
+pub type Autoreset = (Step, Option<[f32; 3]>);
+
 enum Command {
     Reset(u64),
     Step([f32; 2]),
+    /// A step, and where it ends the episode, the next episode seeded so.
+    StepReset([f32; 2], u64),
 }
 
 enum Reply {
     Reset([f32; 3]),
     Step(Box<Result<Step, EnvError>>),
+    StepReset(Box<Result<Autoreset, EnvError>>),
     /// The worker panicked (its message); it has stopped.
     Panicked(String),
 }
@@ -416,6 +423,12 @@ impl VecStackEnv {
                         let reply = match cmd {
                             Command::Reset(seed) => Reply::Reset(env.reset(seed)),
                             Command::Step(a) => Reply::Step(Box::new(env.step(a))),
+                            Command::StepReset(a, seed) => {
+                                Reply::StepReset(Box::new(env.step(a).map(|s| {
+                                    let next = s.done.then(|| env.reset(seed));
+                                    (s, next)
+                                })))
+                            }
                         };
                         if tx_reply.send(reply).is_err() {
                             break;
@@ -459,17 +472,53 @@ impl VecStackEnv {
 
     /// Steps environment i with `actions[i]`, all at once.
     pub fn step(&self, actions: &[[f32; 2]]) -> Vec<Result<Step, EnvError>> {
+        self.round_trip(
+            actions.iter().map(|a| Command::Step(*a)),
+            |reply| match reply {
+                Reply::Step(r) => Some(*r),
+                _ => None,
+            },
+        )
+    }
+
+    /// As [`VecStackEnv::step`], and an environment whose episode the step ends starts its
+    /// next one at once, seeded `next_seeds[i]`, in the same round trip: its first
+    /// observation comes back beside the step (a vector environment's autoreset).
+    pub fn step_autoreset(
+        &self,
+        actions: &[[f32; 2]],
+        next_seeds: &[u64],
+    ) -> Vec<Result<Autoreset, EnvError>> {
+        let commands = actions
+            .iter()
+            .zip(next_seeds)
+            .map(|(a, s)| Command::StepReset(*a, *s));
+        self.round_trip(commands, |reply| match reply {
+            Reply::StepReset(r) => Some(*r),
+            _ => None,
+        })
+    }
+
+    /// Sends environment i the i-th command, all at once, and takes each one's reply with
+    /// `take` (`None`: not the reply expected).
+    fn round_trip<T>(
+        &self,
+        commands: impl Iterator<Item = Command>,
+        take: impl Fn(Reply) -> Option<Result<T, EnvError>>,
+    ) -> Vec<Result<T, EnvError>> {
         let sent: Vec<bool> = self
             .workers
             .iter()
-            .zip(actions)
-            .map(|((tx, _), a)| tx.send(Command::Step(*a)).is_ok())
+            .zip(commands)
+            .map(|((tx, _), c)| tx.send(c).is_ok())
             .collect();
         self.workers
             .iter()
             .zip(sent)
             .map(|((_, rx), ok)| match rx.recv() {
-                Ok(Reply::Step(r)) if ok => *r,
+                Ok(reply) if ok && !matches!(reply, Reply::Panicked(_)) => {
+                    take(reply).unwrap_or(Err(EnvError::WorkerGone))
+                }
                 other => Err(unexpected(other)),
             })
             .collect()

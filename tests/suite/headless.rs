@@ -118,6 +118,39 @@ fn vectorised_envs_match_single_ones() {
     }
 }
 
+/// A vector step that ends an episode starts the next one in the same round trip: the
+/// episodes are those of one world stepped, then reset with the next seed.
+#[test]
+fn an_autoreset_vector_step_plays_the_episodes_a_single_world_plays() {
+    use stackplay::sim::episodes::{StackEnv, VecStackEnv};
+    let scene = paper();
+    let theme = scene.theme("cube").expect("cube");
+    let venv = VecStackEnv::new(&scene, theme, 2);
+    let mut single = StackEnv::new(&scene, theme);
+    venv.reset(&[21, 22]).expect("reset");
+    single.reset(21);
+    // far off the destination, then on it: the cube misses, then stacks and ends the episode
+    let actions = [[100.0, 100.0], [500.0, 500.0], [500.0, 500.0]];
+    let mut restarted = 0;
+    for (k, a) in actions.iter().enumerate() {
+        let next = [31 + k as u64, 41 + k as u64];
+        let steps = venv.step_autoreset(&[*a, *a], &next);
+        let (vec, fresh) = steps[0].as_ref().expect("vec step");
+        let one = single.step(*a).expect("step");
+        assert_eq!(vec.record, one.record, "attempt {k}");
+        assert_eq!(
+            fresh.is_some(),
+            one.done,
+            "a new episode exactly when one ended"
+        );
+        if one.done {
+            assert_eq!(single.reset(next[0]), fresh.expect("obs"));
+            restarted += 1;
+        }
+    }
+    assert!(restarted >= 1, "the centre stacks the cube at least once");
+}
+
 /// Two readers of the cycle's messages (say the env and a recorder) each see every message.
 #[test]
 fn every_reader_sees_every_attempt_message() {
