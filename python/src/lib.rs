@@ -8,7 +8,8 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyString};
 
 use stackplay::agents::stacking::{ScenePolicy, scale_obs};
 use stackplay::dataset::record::{COLUMN_NAMES, EpisodeRecord};
@@ -77,13 +78,29 @@ fn world_action(action: &[f64], n: f32) -> PyResult<[f32; 2]> {
     Ok([map(*x), map(*z)])
 }
 
-/// A record as a dict of its named columns.
+/// A record as a dict of its named columns (the names made Python strings once, here).
 fn record_dict<'py>(py: Python<'py>, r: &EpisodeRecord) -> PyResult<Bound<'py, PyDict>> {
+    static KEYS: PyOnceLock<Vec<Py<PyString>>> = PyOnceLock::new();
+    let keys = KEYS.get_or_init(py, || {
+        COLUMN_NAMES
+            .iter()
+            .map(|n| PyString::intern(py, n).unbind())
+            .collect()
+    });
     let d = PyDict::new(py);
-    for (name, v) in COLUMN_NAMES.iter().zip(r.to_row()) {
-        d.set_item(*name, v)?;
+    for (key, v) in keys.iter().zip(r.to_row()) {
+        d.set_item(key.bind(py), v)?;
     }
     Ok(d)
+}
+
+/// An outcome's name in `info`.
+fn outcome_name(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Missed => "missed",
+        Outcome::Fell => "fell",
+        Outcome::Stacked => "stacked",
+    }
 }
 
 /// What one attempt gives gymnasium: obs, reward, terminated (stacked and the episode over),
@@ -110,7 +127,7 @@ fn step_tuple<'py>(
     let terminated = s.done && s.outcome == Outcome::Stacked && !use_all;
     let info = PyDict::new(py);
     info.set_item("record", record_dict(py, &s.record)?)?;
-    info.set_item("outcome", format!("{:?}", s.outcome).to_lowercase())?;
+    info.set_item("outcome", outcome_name(s.outcome))?;
     Ok((
         observed(s.obs, spec),
         f64::from(s.reward),

@@ -14,7 +14,7 @@ from . import _core
 
 def _action(action: Any) -> list:
     """An action as a flat list of floats (its shape is checked in Rust)."""
-    return [float(v) for v in np.asarray(action, dtype=np.float64).reshape(-1)]
+    return np.asarray(action, dtype=np.float64).ravel().tolist()
 
 
 class StackEnv(gymnasium.Env):
@@ -36,6 +36,7 @@ class StackEnv(gymnasium.Env):
         self._env = _core.Env(str(scene), object)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         low, high = self._env.obs_bounds
+        self._low, self._high = low, high
         self.observation_space = spaces.Box(
             np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32), dtype=np.float32
         )
@@ -58,10 +59,12 @@ class StackEnv(gymnasium.Env):
         obs, reward, terminated, truncated, info = self._env.step(_action(action))
         return self._observe(obs), float(reward), terminated, truncated, info
 
-    def _observe(self, obs) -> np.ndarray:
+    def _observe(self, obs: list) -> np.ndarray:
         """The observation within the space's bounds (the record keeps the true values)."""
-        space = self.observation_space
-        return np.clip(np.asarray(obs, dtype=np.float32), space.low, space.high)
+        return np.array(
+            [min(max(v, lo), hi) for v, lo, hi in zip(obs, self._low, self._high)],
+            dtype=np.float32,
+        )
 
 
 class VecStackEnv:
