@@ -2,6 +2,25 @@
 
 use std::path::{Path, PathBuf};
 
+/// The error and its causes on one line, each cause once: a library error that already
+/// names its cause in its own text (`cannot read: {source}`) does not repeat it. What the
+/// command line prints after `error: `, and what the Python package raises.
+pub fn message(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = String::new();
+    let mut cause = Some(e);
+    while let Some(c) = cause {
+        let part = c.to_string();
+        if !text.ends_with(&part) {
+            if !text.is_empty() {
+                text.push_str(": ");
+            }
+            text.push_str(&part);
+        }
+        cause = c.source();
+    }
+    text
+}
+
 /// A problem with an input file or value, naming the file, the place and the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {

@@ -21,26 +21,9 @@ use stackplay::scene::{ObservationSpec, Scene};
 use stackplay::sim::Outcome;
 use stackplay::sim::episodes::{StackEnv, Step, VecStackEnv, episode_seed};
 
-/// An error's message and its causes joined by ": ", each said once, as the CLI prints it.
-fn message(e: &(dyn std::error::Error + 'static)) -> String {
-    let mut text = String::new();
-    let mut cause: Option<&(dyn std::error::Error + 'static)> = Some(e);
-    while let Some(c) = cause {
-        let part = c.to_string();
-        if !text.ends_with(&part) {
-            if !text.is_empty() {
-                text.push_str(": ");
-            }
-            text.push_str(&part);
-        }
-        cause = c.source();
-    }
-    text
-}
-
 /// Any library error as a Python `ValueError` with the CLI's message.
 fn err(e: impl std::error::Error + 'static) -> PyErr {
-    PyValueError::new_err(message(&e))
+    PyValueError::new_err(stackplay::error::message(&e))
 }
 
 /// The scene at `path` and its object `object`.
@@ -48,14 +31,6 @@ fn scene_and_theme(path: &Path, object: &str) -> PyResult<(Scene, stackplay::obj
     let scene = Scene::load(path).map_err(err)?;
     let theme = scene.theme(object).map_err(err)?.clone();
     Ok((scene, theme))
-}
-
-/// The components of `obs` the scene's agent observes.
-fn observed(obs: [f32; 3], spec: ObservationSpec) -> Vec<f32> {
-    obs.into_iter()
-        .zip(spec.mask())
-        .filter_map(|(v, on)| on.then_some(v))
-        .collect()
 }
 
 /// An action of gymnasium's box [-1, 1]^2 in the world's [0, n]^2, mapped in f64 so that an
@@ -129,7 +104,7 @@ fn step_tuple<'py>(
     info.set_item("record", record_dict(py, &s.record)?)?;
     info.set_item("outcome", outcome_name(s.outcome))?;
     Ok((
-        observed(s.obs, spec),
+        spec.keep(s.obs),
         f64::from(s.reward),
         terminated,
         s.done && !terminated,
@@ -178,7 +153,7 @@ impl Env {
             self.episode,
             episode_seed(self.seed, u64::from(self.episode)),
         );
-        observed(obs, self.scene.file.observation)
+        self.scene.file.observation.keep(obs)
     }
 
     /// One attempt with `action` in [-1, 1]^2.
@@ -209,7 +184,7 @@ impl Env {
         let a = &self.scene.file.action;
         let w = a.n * a.width_per_unit;
         let spec = self.scene.file.observation;
-        (observed([0.0, -w, -w], spec), observed([2.0, w, w], spec))
+        (spec.keep([0.0, -w, -w]), spec.keep([2.0, w, w]))
     }
 
     /// The scene's action range n: actions in [-1, 1] map to [0, n].
@@ -231,7 +206,6 @@ struct VecEnv {
     /// Behind a lock so that the GIL can be released while it steps (its channels are not
     /// shared between threads otherwise).
     env: Mutex<VecStackEnv>,
-    len: usize,
     n: f32,
     spec: ObservationSpec,
     use_all: bool,
@@ -247,7 +221,6 @@ impl VecEnv {
         let (scene, theme) = scene_and_theme(&scene, object)?;
         Ok(Self {
             env: Mutex::new(VecStackEnv::new(&scene, &theme, num_envs)),
-            len: num_envs,
             n: scene.file.action.n,
             spec: scene.file.observation,
             use_all: scene.file.use_all_attempts,
@@ -257,7 +230,7 @@ impl VecEnv {
     /// Starts the next episode of world i with episode seed `seeds[i]`.
     fn reset(&self, py: Python<'_>, seeds: Vec<u64>) -> PyResult<Vec<Vec<f32>>> {
         let obs = py.detach(|| self.worlds().reset(&seeds)).map_err(err)?;
-        Ok(obs.into_iter().map(|o| observed(o, self.spec)).collect())
+        Ok(obs.into_iter().map(|o| self.spec.keep(o)).collect())
     }
 
     /// One attempt in every world: world i with `actions[i]` in [-1, 1]^2. A world whose
@@ -269,12 +242,13 @@ impl VecEnv {
         actions: Vec<Vec<f64>>,
         next_seeds: Vec<u64>,
     ) -> PyResult<Vec<VecStepTuple<'py>>> {
-        if actions.len() != self.len || next_seeds.len() != self.len {
+        let worlds = self.worlds().len();
+        if actions.len() != worlds || next_seeds.len() != worlds {
             return Err(PyValueError::new_err(format!(
                 "{} actions and {} seeds for {} worlds",
                 actions.len(),
                 next_seeds.len(),
-                self.len
+                worlds
             )));
         }
         let world: Vec<[f32; 2]> = actions
@@ -288,7 +262,7 @@ impl VecEnv {
                 let (s, next) = r.map_err(err)?;
                 let (obs, reward, term, trunc, info) =
                     step_tuple(py, &s, (self.spec, self.use_all))?;
-                let next = next.map(|o| observed(o, self.spec));
+                let next = next.map(|o| self.spec.keep(o));
                 Ok((obs, reward, term, trunc, info, next))
             })
             .collect()

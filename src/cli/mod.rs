@@ -169,18 +169,7 @@ pub fn finish_recording(recorder: Option<stackplay::recording::Recorder>) -> any
     Ok(())
 }
 
-/// The error and its causes on one line, each cause once: a library error that already
-/// names its cause in its own text (`cannot read: {source}`) does not repeat it.
+/// The error and its causes on one line, each cause once ([`stackplay::error::message`]).
 pub fn message(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let part = cause.to_string();
-        if !text.ends_with(&part) {
-            if !text.is_empty() {
-                text.push_str(": ");
-            }
-            text.push_str(&part);
-        }
-    }
-    text
+    stackplay::error::message(e.as_ref())
 }

@@ -146,6 +146,15 @@ impl ObservationSpec {
         [self.height, self.centre_of_gravity, self.centre_of_gravity]
     }
 
+    /// The components of `values` (height, x, z) the agent sees, in order.
+    pub fn keep(&self, values: [f32; 3]) -> Vec<f32> {
+        values
+            .into_iter()
+            .zip(self.mask())
+            .filter_map(|(v, on)| on.then_some(v))
+            .collect()
+    }
+
     /// The names of the components the agent sees, in order.
     pub fn layout(&self) -> Vec<String> {
         OBSERVATION_LAYOUT

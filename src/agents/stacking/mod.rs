@@ -38,12 +38,7 @@ pub fn to_world_action(a: &[f32], n: f32) -> [f32; 2] {
 /// Scales a world observation [height 1|2, cog x, cog z] to about unit range, keeping the
 /// components the scene's agent observes (`spec`).
 pub fn scale_obs(obs: [f32; 3], spec: ObservationSpec) -> Vec<f32> {
-    let scaled = [2.0 * (obs[0] - 1.5), obs[1] / COG_SCALE, obs[2] / COG_SCALE];
-    scaled
-        .into_iter()
-        .zip(spec.mask())
-        .filter_map(|(v, on)| on.then_some(v))
-        .collect()
+    spec.keep([2.0 * (obs[0] - 1.5), obs[1] / COG_SCALE, obs[2] / COG_SCALE])
 }
 
 /// A `StackEnv` behind the learning contract; it keeps the record row of every attempt.

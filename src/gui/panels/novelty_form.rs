@@ -121,10 +121,7 @@ impl Form {
         self.known = c.start.clone();
         self.features = c.features;
         self.reps = c.reps;
-        self.set_threshold(
-            c.threshold
-                .unwrap_or(ThresholdChoice::Fixed(DEFAULT_THRESHOLD)),
-        );
+        self.set_threshold(c.threshold_choice());
         self.protocol = c.protocol;
         self.encoder = c.encoder;
         self.seed = c.seed;

@@ -73,6 +73,12 @@ impl Default for CurriculumRequest {
 }
 
 impl CurriculumRequest {
+    /// T as asked for, or the paper's T = 25.
+    pub fn threshold_choice(&self) -> ThresholdChoice {
+        self.threshold
+            .unwrap_or(ThresholdChoice::Fixed(DEFAULT_THRESHOLD))
+    }
+
     /// The curriculum asked for on `ds`, checked.
     pub fn spec(&self, ds: &Dataset) -> Result<CurriculumSpec, NoveltyError> {
         let spec = CurriculumSpec {
@@ -82,9 +88,7 @@ impl CurriculumRequest {
             features: self.features,
             protocol: self.protocol,
             encoder: self.encoder,
-            threshold: self
-                .threshold
-                .unwrap_or(ThresholdChoice::Fixed(DEFAULT_THRESHOLD)),
+            threshold: self.threshold_choice(),
             reps: self.reps,
             seed: self.seed,
             epochs: self.epochs,
