@@ -13,7 +13,7 @@
 //! autograd (`gru::oracle`); one training runs on one thread, so its result is the same on
 //! any machine.
 
-use rand::{SeedableRng, seq::SliceRandom};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::cnn::{CnnError, HIDDEN, Outputs, TrainConfig, argmax_rows, softmax_cross_entropy};
@@ -348,55 +348,27 @@ impl Gru {
         labels: &[u32],
         cfg: &TrainConfig,
         seed: u64,
-        mut on_epoch: impl FnMut(usize, f32),
+        on_epoch: impl FnMut(usize, f32),
     ) -> Result<Vec<f32>, CnnError> {
         self.check_width(x)?;
-        let n = x.len();
-        if labels.len() != n || labels.iter().any(|&t| t as usize >= self.classes) {
-            return Err(CnnError::Data(format!(
-                "{n} episodes with {} labels, each below {}",
-                labels.len(),
-                self.classes
-            )));
-        }
         let bs = cfg.batch_size.max(1);
-        let batches = n / bs;
-        if batches == 0 {
-            return Err(CnnError::Data(format!(
-                "{n} training episodes, fewer than one batch of {bs}"
-            )));
-        }
         let mut grads = vec![0.0; self.layout.total];
         let mut adam = Adam::new(cfg.adam, [self.layout.total]);
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5348_5546_464c_4521);
-        let mut order: Vec<usize> = (0..n).collect();
         let mut dl = vec![0.0; bs * self.classes];
-        let mut trace = Vec::with_capacity(cfg.epochs);
-        for epoch in 0..cfg.epochs {
-            if cfg.shuffle {
-                order.shuffle(&mut rng);
-            }
-            let mut sum = 0.0f32;
-            for idx in order.chunks_exact(bs) {
-                let xs: Vec<&[f32]> = idx.iter().map(|&i| x.row(i)).collect();
-                let ys: Vec<u32> = idx.iter().map(|&i| labels[i]).collect();
-                let pass = self.forward(&xs);
-                sum += softmax_cross_entropy(&pass.logits, &ys, self.classes, &mut dl);
-                self.backward(&xs, &pass, &dl, &mut grads);
-                adam.step(
-                    std::slice::from_mut(&mut self.params),
-                    &[&grads[..]],
-                    Parallelism::None,
-                );
-            }
-            let mean = sum / batches as f32;
-            trace.push(mean);
-            on_epoch(epoch, mean);
-            if cfg.stops_at(mean) {
-                break;
-            }
-        }
-        Ok(trace)
+        let classes = self.classes;
+        cfg.run_epochs((labels, classes, x.len()), seed, on_epoch, |idx| {
+            let xs: Vec<&[f32]> = idx.iter().map(|&i| x.row(i as usize)).collect();
+            let ys: Vec<u32> = idx.iter().map(|&i| labels[i as usize]).collect();
+            let pass = self.forward(&xs);
+            let loss = softmax_cross_entropy(&pass.logits, &ys, classes, &mut dl);
+            self.backward(&xs, &pass, &dl, &mut grads);
+            adam.step(
+                std::slice::from_mut(&mut self.params),
+                &[&grads[..]],
+                Parallelism::None,
+            );
+            loss
+        })
     }
 }
 

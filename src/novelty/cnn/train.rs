@@ -34,6 +34,53 @@ impl TrainConfig {
     }
 }
 
+impl TrainConfig {
+    /// The epoch and batch loop every classifier trains by: for each epoch, the episodes
+    /// `0..n` in order or shuffled (seeded by `seed`), cut into whole batches (the last
+    /// partial one dropped), each batch's indices given to `batch_step`, which trains on
+    /// them and returns their mean loss; `on_epoch(epoch, mean loss)` after each epoch.
+    /// Refuses, before any batch, labels that are not one per episode each below `classes`,
+    /// and fewer episodes than one batch.
+    /// Returns each epoch's mean loss (fewer than `epochs` when `until_loss` ended it).
+    pub(crate) fn run_epochs(
+        &self,
+        (labels, classes, n): (&[u32], usize, usize),
+        seed: u64,
+        mut on_epoch: impl FnMut(usize, f32),
+        mut batch_step: impl FnMut(&[u32]) -> f32,
+    ) -> Result<Vec<f32>, CnnError> {
+        if labels.len() != n || labels.iter().any(|&t| t as usize >= classes) {
+            return Err(CnnError::Data(format!(
+                "{n} episodes with {} labels, each below {classes}",
+                labels.len()
+            )));
+        }
+        let bs = self.batch_size.max(1);
+        let batches = n / bs;
+        if batches == 0 {
+            return Err(CnnError::Data(format!(
+                "{n} training episodes, fewer than one batch of {bs}"
+            )));
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5348_5546_464c_4521);
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut trace = Vec::with_capacity(self.epochs);
+        for epoch in 0..self.epochs {
+            if self.shuffle {
+                order.shuffle(&mut rng);
+            }
+            let sum: f32 = order.chunks_exact(bs).map(&mut batch_step).sum();
+            let mean = sum / batches as f32;
+            trace.push(mean);
+            on_epoch(epoch, mean);
+            if self.stops_at(mean) {
+                break;
+            }
+        }
+        Ok(trace)
+    }
+}
+
 /// Whether `loss` can be a target for [`TrainConfig::until_loss`]: finite and above 0.
 pub fn valid_loss_target(loss: f32) -> bool {
     loss.is_finite() && loss > 0.0
@@ -62,26 +109,11 @@ impl Cnn {
         labels: &[u32],
         cfg: &TrainConfig,
         seed: u64,
-        mut on_epoch: impl FnMut(usize, f32),
+        on_epoch: impl FnMut(usize, f32),
     ) -> Result<Vec<f32>, CnnError> {
-        let n = x.len();
-        if labels.len() != n {
-            return Err(CnnError::Data(format!(
-                "{n} episodes but {} labels",
-                labels.len()
-            )));
-        }
-        if labels.iter().any(|&l| l as usize >= self.shape.classes) {
-            return Err(CnnError::Data("a label is out of range".into()));
-        }
-        let bs = cfg.batch_size.max(1);
-        let batches = n / bs;
-        if batches == 0 {
-            return Err(CnnError::Data(format!(
-                "{n} training episodes, fewer than one batch of {bs}"
-            )));
-        }
         self.check_width(x)?;
+        let n = x.len();
+        let bs = cfg.batch_size.max(1);
         let d = Dims::new(&self.shape);
         let per = d.used * d.c1;
         let mut windows = vec![0.0; n * per];
@@ -92,34 +124,17 @@ impl Cnn {
         let mut grads = vec![0.0; total];
         let mut adam = Adam::new(cfg.adam, [total]);
         let par = pool_parallelism();
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5348_5546_464c_4521);
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        let mut trace = Vec::with_capacity(cfg.epochs);
-        for epoch in 0..cfg.epochs {
-            if cfg.shuffle {
-                order.shuffle(&mut rng);
+        let classes = self.shape.classes;
+        cfg.run_epochs((labels, classes, n), seed, on_epoch, |idx| {
+            arrange(&windows, idx, &d, &mut work.x);
+            for (t, &i) in batch_labels.iter_mut().zip(idx) {
+                *t = labels[i as usize];
             }
-            let mut loss_sum = 0.0f32;
-            for k in 0..batches {
-                let idx = &order[k * bs..(k + 1) * bs];
-                arrange(&windows, idx, &d, &mut work.x);
-                for (t, &i) in batch_labels.iter_mut().zip(idx) {
-                    *t = labels[i as usize];
-                }
-                self.forward_work(&mut work, bs, par);
-                let loss =
-                    softmax_cross_entropy(&work.logits, &batch_labels, d.classes, &mut work.dl);
-                self.backward_work(&mut work, &mut grads, par);
-                adam.step(std::slice::from_mut(&mut self.params), &[&grads[..]], par);
-                loss_sum += loss;
-            }
-            let mean = loss_sum / batches as f32;
-            trace.push(mean);
-            on_epoch(epoch, mean);
-            if cfg.stops_at(mean) {
-                break;
-            }
-        }
-        Ok(trace)
+            self.forward_work(&mut work, bs, par);
+            let loss = softmax_cross_entropy(&work.logits, &batch_labels, d.classes, &mut work.dl);
+            self.backward_work(&mut work, &mut grads, par);
+            adam.step(std::slice::from_mut(&mut self.params), &[&grads[..]], par);
+            loss
+        })
     }
 }
