@@ -9,7 +9,7 @@ use super::novelty::{ScatterPoint, project};
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
 use crate::dataset::Dataset;
 use crate::novelty::curriculum::{
-    CurriculumRequest, CurriculumResult, run_curriculum, total_epochs, write_result,
+    CurriculumRequest, CurriculumResult, CurriculumSpec, run_curriculum, total_epochs, write_result,
 };
 use crate::novelty::experiment::NoveltyError;
 use crate::observe::{Observer, Observers, Report};
@@ -81,38 +81,26 @@ impl Observer for CurriculumObserver {
 }
 
 /// Starts the curriculum `req`, writing (with `out`) what `stackplay curriculum --out`
-/// writes.
+/// writes. The dataset is read, and the request checked against it, on the job's thread
+/// (a bad request ends the job with the CLI's message).
 pub fn start(jobs: &mut Jobs, req: &CurriculumRequest) -> Result<(), String> {
     let mut req = req.clone();
     req.threads = super::worker_threads();
-    let ds = Dataset::load(&req.dataset).map_err(|e| format!("curriculum not started: {e}"))?;
-    let spec = req
-        .spec(&ds)
-        .map_err(|e| format!("curriculum not started: {e}"))?;
     let feed = Arc::clone(&jobs.curriculum);
     let recorder = jobs.recorder();
     *super::read(&feed) = CurriculumFeed {
-        title: format!(
-            "{}: start {} ({} orders, {} reps, {}, {} encoder, T = {}, {} protocol, seed {})",
-            req.dataset.display(),
-            spec.start.join(", "),
-            spec.orders.len(),
-            spec.reps,
-            spec.strategy.name(),
-            spec.encoder.name(),
-            spec.threshold,
-            spec.protocol.name(),
-            spec.seed
-        ),
-        objects: ds.objects.iter().map(|o| o.name.clone()).collect(),
-        start: spec.start.clone(),
-        orders: spec.orders.iter().map(|o| o.join("-")).collect(),
-        candidates: spec.orders.first().map_or(0, Vec::len),
-        reps: spec.reps,
-        epochs_total: total_epochs(&spec),
+        title: format!("{}: reading the dataset", req.dataset.display()),
         ..CurriculumFeed::default()
     };
     jobs.start(JobKind::Curriculum, move |control| {
+        let loaded = Dataset::load(&req.dataset)
+            .map_err(|e| e.to_string())
+            .and_then(|ds| Ok((req.spec(&ds).map_err(|e| e.to_string())?, ds)));
+        let (spec, ds) = match loaded {
+            Ok(both) => both,
+            Err(e) => return JobEnd::failed(format!("curriculum not started: {e}")),
+        };
+        *super::read(&feed) = feed_for(&req, &spec, &ds);
         if let Some(r) = &recorder {
             r.log_dataset(&ds);
         }
@@ -154,4 +142,29 @@ pub fn start(jobs: &mut Jobs, req: &CurriculumRequest) -> Result<(), String> {
             lines.join(", ")
         ))
     })
+}
+
+/// The feed of a curriculum about to run: its title and the shape of what it will show.
+fn feed_for(req: &CurriculumRequest, spec: &CurriculumSpec, ds: &Dataset) -> CurriculumFeed {
+    CurriculumFeed {
+        title: format!(
+            "{}: start {} ({} orders, {} reps, {}, {} encoder, T = {}, {} protocol, seed {})",
+            req.dataset.display(),
+            spec.start.join(", "),
+            spec.orders.len(),
+            spec.reps,
+            spec.strategy.name(),
+            spec.encoder.name(),
+            spec.threshold,
+            spec.protocol.name(),
+            spec.seed
+        ),
+        objects: ds.objects.iter().map(|o| o.name.clone()).collect(),
+        start: spec.start.clone(),
+        orders: spec.orders.iter().map(|o| o.join("-")).collect(),
+        candidates: spec.orders.first().map_or(0, Vec::len),
+        reps: spec.reps,
+        epochs_total: total_epochs(spec),
+        ..CurriculumFeed::default()
+    }
 }
