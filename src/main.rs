@@ -28,18 +28,18 @@ enum Command {
     /// How a trained policy does on one object.
     PolicyCheck(cli::learn::PolicyCheckArgs),
     /// Import original VoxSim CSV files into a dataset.
-    ImportVoxsim(cli::novelty::ImportVoxsimArgs),
+    ImportVoxsim(cli::dataset::ImportVoxsimArgs),
     /// Export a dataset in the original VoxSim layout.
-    ExportVoxsim(cli::novelty::ExportVoxsimArgs),
+    ExportVoxsim(cli::dataset::ExportVoxsimArgs),
     /// Pairwise canonical correlations between the objects of a dataset.
-    Cca(cli::novelty::CcaArgs),
+    Cca(cli::dataset::CcaArgs),
     /// Train the classifier and judge every object: one experiment, or `--suite paper`.
     Novelty(cli::novelty::NoveltyArgs),
     /// The classifier meets candidates one at a time and learns each class it finds (the
     /// paper's future work): per order, each verdict and what the classifier kept.
     Curriculum(cli::curriculum::CurriculumArgs),
     /// How each object behaves, and how far that is from a reference dataset's behaviour.
-    Fingerprint(cli::novelty::FingerprintArgs),
+    Fingerprint(cli::dataset::FingerprintArgs),
     /// The whole study: train, evaluate, CCA, experiments A-H, a report with the paper's
     /// tables and figures beside ours.
     Paper(cli::paper::PaperArgs),
@@ -83,12 +83,12 @@ fn main() -> std::process::ExitCode {
         Command::Train(a) => cli::learn::train(a),
         Command::Eval(a) => cli::learn::eval(a),
         Command::PolicyCheck(a) => cli::learn::policy_check(a),
-        Command::ImportVoxsim(a) => cli::novelty::run_import_voxsim(&a),
-        Command::ExportVoxsim(a) => cli::novelty::run_export_voxsim(&a),
-        Command::Cca(a) => cli::novelty::run_cca(&a),
+        Command::ImportVoxsim(a) => cli::dataset::run_import_voxsim(&a),
+        Command::ExportVoxsim(a) => cli::dataset::run_export_voxsim(&a),
+        Command::Cca(a) => cli::dataset::run_cca(&a),
         Command::Novelty(a) => cli::novelty::run_novelty(&a),
         Command::Curriculum(a) => cli::curriculum::run(&a),
-        Command::Fingerprint(a) => cli::novelty::run_fingerprint(&a),
+        Command::Fingerprint(a) => cli::dataset::run_fingerprint(&a),
         Command::Paper(a) => cli::paper::paper(a),
         Command::Sweep(c) => cli::sweep::sweep(c),
         Command::Bench(Bench::Cnn(a)) => cli::novelty::run_bench_cnn(&a),

@@ -1,6 +1,7 @@
 //! Command handlers of the binary: parse, call the library, print. No experiment logic here.
 
 pub mod curriculum;
+pub mod dataset;
 pub mod gui;
 pub mod learn;
 pub mod novelty;
