@@ -4,7 +4,6 @@
 //! Python package (`python/pysrc/stackplay`) wraps these in gymnasium and pandas types.
 
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -19,17 +18,23 @@ use stackplay::novelty::request::NoveltyRequest;
 use stackplay::observe::Silent;
 use stackplay::scene::{ObservationSpec, Scene};
 use stackplay::sim::Outcome;
-use stackplay::sim::episodes::{StackEnv, Step, VecStackEnv, episode_seed};
+use stackplay::sim::episodes::{EnvError, StackEnv, Step, episode_seed};
+use stackplay::sim::vector::{AsyncStackEnv, Ready, VecStackEnv};
 
 /// Any library error as a Python `ValueError` with the CLI's message.
 fn err(e: impl std::error::Error + 'static) -> PyErr {
     PyValueError::new_err(stackplay::error::message(&e))
 }
 
-/// The scene at `path` and its object `object`.
-fn scene_and_theme(path: &Path, object: &str) -> PyResult<(Scene, stackplay::objects::ObjectDef)> {
+/// The scene at `path` and its object `object` (without one, the destination's own kind,
+/// as an agent preset's theme defaults).
+fn scene_and_theme(
+    path: &Path,
+    object: Option<&str>,
+) -> PyResult<(Scene, stackplay::objects::ObjectDef)> {
     let scene = Scene::load(path).map_err(err)?;
-    let theme = scene.theme(object).map_err(err)?.clone();
+    let name = object.unwrap_or(&scene.file.destination);
+    let theme = scene.theme(name).map_err(err)?.clone();
     Ok((scene, theme))
 }
 
@@ -51,6 +56,20 @@ fn world_action(action: &[f64], n: f32) -> PyResult<[f32; 2]> {
     }
     let map = |v: f64| ((v + 1.0) * 0.5 * f64::from(n)) as f32;
     Ok([map(*x), map(*z)])
+}
+
+/// Actions of gymnasium's box for many worlds, all checked before any world steps, so that
+/// a bad one leaves every world as it was.
+fn world_actions(actions: &[Vec<f64>], n: f32) -> PyResult<Vec<[f32; 2]>> {
+    let world: Vec<[f32; 2]> = actions
+        .iter()
+        .map(|a| world_action(a, n))
+        .collect::<PyResult<_>>()?;
+    let inside = |v: f32| (0.0..=n).contains(&v);
+    if let Some(&[x, z]) = world.iter().find(|[x, z]| !(inside(*x) && inside(*z))) {
+        return Err(err(EnvError::ActionOutOfRange(x, z, n)));
+    }
+    Ok(world)
 }
 
 /// A record as a dict of its named columns (the names made Python strings once, here).
@@ -82,15 +101,31 @@ fn outcome_name(o: Outcome) -> &'static str {
 /// truncated (over at the attempt limit), and the record row with the outcome.
 type StepTuple<'py> = (Vec<f32>, f64, bool, bool, Bound<'py, PyDict>);
 
-/// A vector world's step: the step, and the next episode's first observation where the
-/// step ended one.
-type VecStepTuple<'py> = (
+/// The vector env's worlds, let into `Python::detach`. Its `Send` bound keeps values that
+/// need the GIL out of the closure, which runs on this same thread; the worlds hold no
+/// Python values, and one of them, world 0, is tied to this thread (a bevy App) and stays
+/// on it.
+struct OnThisThread<'a>(&'a mut VecStackEnv);
+
+// SAFETY: `Python::detach` runs its closure on the calling thread and returns once it has
+// run, so the worlds never reach another thread; they hold no Python objects.
+unsafe impl Send for OnThisThread<'_> {}
+
+impl<'a> OnThisThread<'a> {
+    /// The worlds (a method, so that a closure captures the wrapper, not its field).
+    fn get(self) -> &'a mut VecStackEnv {
+        self.0
+    }
+}
+
+/// A vector step, column by column: every world's observation (one flat row after
+/// another), rewards, terminated, truncated and infos.
+type VecStepColumns<'py> = (
     Vec<f32>,
-    f64,
-    bool,
-    bool,
-    Bound<'py, PyDict>,
-    Option<Vec<f32>>,
+    Vec<f64>,
+    Vec<bool>,
+    Vec<bool>,
+    Vec<Bound<'py, PyDict>>,
 );
 
 fn step_tuple<'py>(
@@ -125,7 +160,8 @@ struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    fn new(scene: PathBuf, object: &str) -> PyResult<Self> {
+    #[pyo3(signature = (scene, object=None))]
+    fn new(scene: PathBuf, object: Option<&str>) -> PyResult<Self> {
         let (scene, theme) = scene_and_theme(&scene, object)?;
         let env = StackEnv::new(&scene, &theme);
         Ok(Self {
@@ -200,80 +236,303 @@ impl Env {
     }
 }
 
-/// `n` worlds of one object, each on its own thread, stepped together with the GIL released.
-#[pyclass(module = "stackplay._core")]
+/// `n` worlds of one object stepped together with the GIL released: world 0 on the calling
+/// thread (so the env is used from the thread that made it), each other on its own.
+/// World i's episode k is seeded `episode_seed(seed, k * n + i)`; the seeds are kept here
+/// so that a step is one call with nothing computed per world in Python.
+#[pyclass(unsendable, module = "stackplay._core")]
 struct VecEnv {
-    /// Behind a lock so that the GIL can be released while it steps (its channels are not
-    /// shared between threads otherwise).
-    env: Mutex<VecStackEnv>,
+    env: VecStackEnv,
     n: f32,
     spec: ObservationSpec,
     use_all: bool,
+    seed: u64,
+    /// The episode each world plays.
+    episodes: Vec<u64>,
 }
 
 #[pymethods]
 impl VecEnv {
     #[new]
-    fn new(scene: PathBuf, object: &str, num_envs: usize) -> PyResult<Self> {
+    #[pyo3(signature = (scene, object, num_envs))]
+    fn new(scene: PathBuf, object: Option<&str>, num_envs: usize) -> PyResult<Self> {
         if num_envs == 0 {
             return Err(PyValueError::new_err("a vector env needs at least 1 world"));
         }
         let (scene, theme) = scene_and_theme(&scene, object)?;
         Ok(Self {
-            env: Mutex::new(VecStackEnv::new(&scene, &theme, num_envs)),
+            env: VecStackEnv::new(&scene, &theme, num_envs),
             n: scene.file.action.n,
             spec: scene.file.observation,
             use_all: scene.file.use_all_attempts,
+            seed: 0,
+            episodes: vec![0; num_envs],
         })
     }
 
-    /// Starts the next episode of world i with episode seed `seeds[i]`.
-    fn reset(&self, py: Python<'_>, seeds: Vec<u64>) -> PyResult<Vec<Vec<f32>>> {
-        let obs = py.detach(|| self.worlds().reset(&seeds)).map_err(err)?;
-        Ok(obs.into_iter().map(|o| self.spec.keep(o)).collect())
+    /// Starts episode 0 of every world, seeded from `seed` (without one, the last seed
+    /// given, 0 at first); the observations one flat row after another.
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<Vec<f32>> {
+        self.seed = seed.unwrap_or(self.seed);
+        self.episodes.fill(0);
+        let seeds = self.seeds(0);
+        let worlds = OnThisThread(&mut self.env);
+        let obs = py.detach(move || worlds.get().reset(&seeds)).map_err(err)?;
+        Ok(obs.into_iter().flat_map(|o| self.spec.keep(o)).collect())
     }
 
     /// One attempt in every world: world i with `actions[i]` in [-1, 1]^2. A world whose
-    /// episode ends starts its next one at once, seeded `next_seeds[i]`, in the same round
-    /// trip; its first observation is the step's last element (`None` where it goes on).
+    /// episode ends starts its next one at once, in the same round trip: its row of the
+    /// observations is the new episode's first, and its info holds the ended episode's
+    /// last as `final_observation`.
     fn step<'py>(
-        &self,
+        &mut self,
         py: Python<'py>,
         actions: Vec<Vec<f64>>,
-        next_seeds: Vec<u64>,
-    ) -> PyResult<Vec<VecStepTuple<'py>>> {
-        let worlds = self.worlds().len();
-        if actions.len() != worlds || next_seeds.len() != worlds {
+    ) -> PyResult<VecStepColumns<'py>> {
+        if actions.len() != self.episodes.len() {
             return Err(PyValueError::new_err(format!(
-                "{} actions and {} seeds for {} worlds",
+                "{} actions for {} worlds",
                 actions.len(),
-                next_seeds.len(),
-                worlds
+                self.episodes.len()
             )));
         }
-        let world: Vec<[f32; 2]> = actions
-            .iter()
-            .map(|a| world_action(a, self.n))
-            .collect::<PyResult<_>>()?;
-        let steps = py.detach(|| self.worlds().step_autoreset(&world, &next_seeds));
-        steps
-            .into_iter()
-            .map(|r| {
-                let (s, next) = r.map_err(err)?;
-                let (obs, reward, term, trunc, info) =
-                    step_tuple(py, &s, (self.spec, self.use_all))?;
-                let next = next.map(|o| self.spec.keep(o));
-                Ok((obs, reward, term, trunc, info, next))
-            })
-            .collect()
+        let world = world_actions(&actions, self.n)?;
+        let next_seeds = self.seeds(1);
+        let worlds = OnThisThread(&mut self.env);
+        let steps = py.detach(move || worlds.get().step_autoreset(&world, &next_seeds));
+        // every world's episode count follows its world before a failure is raised, so
+        // that the seeds stay right for the worlds that stepped
+        let mut failed = None;
+        let mut cols: VecStepColumns<'py> = Default::default();
+        for (i, r) in steps.into_iter().enumerate() {
+            let (s, next) = match r {
+                Ok(step) => step,
+                Err(e) => {
+                    failed.get_or_insert(e);
+                    continue;
+                }
+            };
+            let (obs, reward, term, trunc, info) = step_tuple(py, &s, (self.spec, self.use_all))?;
+            push_row(
+                &mut cols.0,
+                &mut self.episodes[i],
+                self.spec,
+                (obs, next),
+                &info,
+            )?;
+            cols.1.push(reward);
+            cols.2.push(term);
+            cols.3.push(trunc);
+            cols.4.push(info);
+        }
+        match failed {
+            Some(e) => Err(err(e)),
+            None => Ok(cols),
+        }
     }
 }
 
 impl VecEnv {
-    /// The worlds, locked (a panic while they were locked leaves them usable: each world's
-    /// own thread reports its failures).
-    fn worlds(&self) -> MutexGuard<'_, VecStackEnv> {
-        self.env.lock().unwrap_or_else(PoisonError::into_inner)
+    /// Each world's seed for the episode `ahead` of the one it plays.
+    fn seeds(&self, ahead: u64) -> Vec<u64> {
+        (0..self.episodes.len())
+            .map(|i| world_seed(self.seed, &self.episodes, i, ahead))
+            .collect()
+    }
+}
+
+/// The seed of the episode `ahead` of the one world `world` plays, in a vector env seeded
+/// `seed` whose worlds play `episodes`: world i's episode k is `episode_seed(seed, k * n + i)`.
+fn world_seed(seed: u64, episodes: &[u64], world: usize, ahead: u64) -> u64 {
+    let n = episodes.len() as u64;
+    episode_seed(seed, (episodes[world] + ahead) * n + world as u64)
+}
+
+/// A world's row of a vector step's observations: the step's, or where the step ended the
+/// episode, the next one's first; the step's is then `final_observation` in `info`, and the
+/// world's episode count moves on.
+fn push_row(
+    rows: &mut Vec<f32>,
+    episode: &mut u64,
+    spec: ObservationSpec,
+    (obs, next): (Vec<f32>, Option<[f32; 3]>),
+    info: &Bound<'_, PyDict>,
+) -> PyResult<()> {
+    match next {
+        Some(first) => {
+            info.set_item("final_observation", obs)?;
+            rows.extend(spec.keep(first));
+            *episode += 1;
+        }
+        None => rows.extend(obs),
+    }
+    Ok(())
+}
+
+/// What `AsyncEnv.recv` hands back: the worlds' numbers, then the columns of a vector step.
+type AsyncColumns<'py> = (Vec<usize>, VecStepColumns<'py>);
+
+/// `n` worlds of one object, each on its own thread, each stepped as soon as its action is
+/// sent and received, `batch` at a time, in the order they finish (envpool's asynchronous
+/// mode). Seeds as in `VecEnv`: world i's episode k is seeded `episode_seed(seed, k * n + i)`.
+#[pyclass(unsendable, module = "stackplay._core")]
+struct AsyncEnv {
+    env: AsyncStackEnv,
+    /// Worlds received but not handed back yet: the rest of a batch in which one world
+    /// failed (its error was raised; these come back first at the next `recv`).
+    pending: Vec<(usize, Ready)>,
+    batch: usize,
+    n: f32,
+    spec: ObservationSpec,
+    use_all: bool,
+    seed: u64,
+    episodes: Vec<u64>,
+}
+
+#[pymethods]
+impl AsyncEnv {
+    #[new]
+    #[pyo3(signature = (scene, object, num_envs, batch_size))]
+    fn new(
+        scene: PathBuf,
+        object: Option<&str>,
+        num_envs: usize,
+        batch_size: usize,
+    ) -> PyResult<Self> {
+        if num_envs == 0 || batch_size == 0 || batch_size > num_envs {
+            return Err(PyValueError::new_err(format!(
+                "an async env needs 1 <= batch_size <= num_envs, got {batch_size} of {num_envs}"
+            )));
+        }
+        let (scene, theme) = scene_and_theme(&scene, object)?;
+        Ok(Self {
+            env: AsyncStackEnv::new(&scene, &theme, num_envs),
+            pending: Vec::new(),
+            batch: batch_size,
+            n: scene.file.action.n,
+            spec: scene.file.observation,
+            use_all: scene.file.use_all_attempts,
+            seed: 0,
+            episodes: vec![0; num_envs],
+        })
+    }
+
+    /// Starts episode 0 of every world, seeded from `seed` (without one, the last seed
+    /// given), once the worlds still working have finished (their attempts are dropped);
+    /// the worlds are ready, with reward 0, at the next `recv`s.
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<()> {
+        let (working, env) = (self.env.working(), &mut self.env);
+        if working > 0 {
+            py.detach(move || env.recv(working)).map_err(err)?;
+        }
+        self.pending.clear();
+        self.seed = seed.unwrap_or(self.seed);
+        self.episodes.fill(0);
+        for i in 0..self.episodes.len() {
+            let s = self.seed_of(i, 0);
+            self.env.send_reset(i, s).map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// Steps world `env_ids[i]` with `actions[i]` in [-1, 1]^2 (every action and world
+    /// checked before any is sent).
+    fn send(&mut self, actions: Vec<Vec<f64>>, env_ids: Vec<usize>) -> PyResult<()> {
+        if actions.len() != env_ids.len() {
+            return Err(PyValueError::new_err(format!(
+                "{} actions for {} worlds",
+                actions.len(),
+                env_ids.len()
+            )));
+        }
+        let world = world_actions(&actions, self.n)?;
+        let k = self.episodes.len();
+        if let Some(&i) = env_ids.iter().find(|&&i| i >= k) {
+            return Err(err(EnvError::NoSuchWorld(i, k)));
+        }
+        if let Some(&i) = env_ids.iter().find(|&&i| self.env.is_working(i)) {
+            return Err(err(EnvError::WorldBusy(i)));
+        }
+        let mut sorted = env_ids.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(PyValueError::new_err(format!(
+                "world {} is sent two actions at once",
+                w[0]
+            )));
+        }
+        for (a, &i) in world.into_iter().zip(&env_ids) {
+            let next = self.seed_of(i, 1);
+            self.env.send_step(i, a, next).map_err(err)?;
+        }
+        Ok(())
+    }
+
+    /// Waits for the next `batch_size` worlds to be ready: their numbers, observations,
+    /// rewards, terminated, truncated and infos, as `VecEnv.step` gives them. A world that
+    /// failed raises its error, naming it; the others of its batch come back first at the
+    /// next `recv`.
+    fn recv<'py>(&mut self, py: Python<'py>) -> PyResult<AsyncColumns<'py>> {
+        let (need, env) = (self.batch.saturating_sub(self.pending.len()), &mut self.env);
+        if need > 0 {
+            let more = py.detach(move || env.recv(need)).map_err(err)?;
+            self.pending.extend(more);
+        }
+        let mut ready: Vec<(usize, Ready)> = self.pending.drain(..self.batch).collect();
+        if let Some(j) = ready
+            .iter()
+            .position(|(_, r)| matches!(r, Ready::Step(s) if s.is_err()))
+        {
+            let (world, failed) = ready.remove(j);
+            self.pending.splice(0..0, ready);
+            let why = match failed {
+                Ready::Step(r) => (*r).err().map(|e| stackplay::error::message(&e)),
+                Ready::Reset(_) => None,
+            };
+            return Err(PyValueError::new_err(format!(
+                "world {world}: {}",
+                why.unwrap_or_default()
+            )));
+        }
+        let mut ids = Vec::with_capacity(ready.len());
+        let mut cols: VecStepColumns<'py> = Default::default();
+        for (i, r) in ready {
+            ids.push(i);
+            let step = match r {
+                Ready::Reset(obs) => {
+                    cols.0.extend(self.spec.keep(obs));
+                    (0.0, false, false, PyDict::new(py))
+                }
+                Ready::Step(r) => {
+                    let (s, next) = (*r).map_err(err)?; // none fails: checked above
+                    let (obs, reward, term, trunc, info) =
+                        step_tuple(py, &s, (self.spec, self.use_all))?;
+                    let ep = &mut self.episodes[i];
+                    push_row(&mut cols.0, ep, self.spec, (obs, next), &info)?;
+                    (reward, term, trunc, info)
+                }
+            };
+            cols.1.push(step.0);
+            cols.2.push(step.1);
+            cols.3.push(step.2);
+            cols.4.push(step.3);
+        }
+        Ok((ids, cols))
+    }
+
+    /// The number of worlds handed back by each `recv`.
+    #[getter]
+    fn batch_size(&self) -> usize {
+        self.batch
+    }
+}
+
+impl AsyncEnv {
+    fn seed_of(&self, world: usize, ahead: u64) -> u64 {
+        world_seed(self.seed, &self.episodes, world, ahead)
     }
 }
 
@@ -400,6 +659,7 @@ fn column_names() -> Vec<&'static str> {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
+    m.add_class::<AsyncEnv>()?;
     m.add_class::<Policy>()?;
     m.add_function(wrap_pyfunction!(load_dataset, m)?)?;
     m.add_function(wrap_pyfunction!(load_voxsim, m)?)?;

@@ -1,7 +1,7 @@
 //! `StackEnv`: reset/step over a headless App running the `StackingPlugin`, and its
-//! batch and vectorised forms across threads.
+//! batch form across threads (the vectorised forms are in `sim::vector`).
 
-use std::sync::{Arc, mpsc};
+use std::sync::Arc;
 use std::time::Duration;
 
 use bevy::app::App;
@@ -28,6 +28,12 @@ pub enum EnvError {
     EpisodeOver,
     #[error("step called before reset")]
     NotReset,
+    #[error("world {0} does not exist: there are {1}")]
+    NoSuchWorld(usize, usize),
+    #[error("world {0} has not handed back its last step yet: receive it first")]
+    WorldBusy(usize),
+    #[error("waiting for {0} worlds, but {1} are working")]
+    NothingToReceive(usize, usize),
     #[error("the physics did not settle within {0} updates")]
     Stuck(u32),
     #[error("environment worker thread stopped")]
@@ -358,178 +364,4 @@ pub fn run_attempts<P: Policy>(
         episode += 1;
     }
     Ok(rows)
-}
-
-/// A vector step with autoreset: the step, and the next episode's first observation where
-/// the step ended one.
-pub type Autoreset = (Step, Option<[f32; 3]>);
-
-enum Command {
-    Reset(u64),
-    Step([f32; 2]),
-    /// A step, and where it ends the episode, the next episode seeded so.
-    StepReset([f32; 2], u64),
-}
-
-enum Reply {
-    Reset([f32; 3]),
-    Step(Box<Result<Step, EnvError>>),
-    StepReset(Box<Result<Autoreset, EnvError>>),
-    /// The worker panicked (its message); it has stopped.
-    Panicked(String),
-}
-
-/// The message of a caught panic.
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| (*s).to_owned())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "(no message)".to_owned())
-}
-
-/// What a worker's reply means when it is not the one expected.
-fn unexpected(reply: Result<Reply, mpsc::RecvError>) -> EnvError {
-    match reply {
-        Ok(Reply::Panicked(msg)) => EnvError::WorkerPanicked(msg),
-        _ => EnvError::WorkerGone,
-    }
-}
-
-/// k environments, each on its own thread, stepped together (for RL and batch evaluation).
-pub struct VecStackEnv {
-    workers: Vec<(mpsc::Sender<Command>, mpsc::Receiver<Reply>)>,
-    handles: Vec<std::thread::JoinHandle<()>>,
-}
-
-impl VecStackEnv {
-    /// Starts `k` environments of `theme` on `k` threads.
-    pub fn new(scene: &Scene, theme: &ObjectDef, k: usize) -> Self {
-        Self::with_hooks(scene, theme, k, &EnvHooks::none())
-    }
-
-    /// As [`VecStackEnv::new`], with `hooks` joining each App (environment i is number i).
-    pub fn with_hooks(scene: &Scene, theme: &ObjectDef, k: usize, hooks: &EnvHooks) -> Self {
-        let mut workers = Vec::new();
-        let mut handles = Vec::new();
-        for i in 0..k.max(1) {
-            let (tx_cmd, rx_cmd) = mpsc::channel::<Command>();
-            let (tx_reply, rx_reply) = mpsc::channel::<Reply>();
-            let (scene, theme, hooks) = (scene.clone(), theme.clone(), hooks.clone());
-            handles.push(std::thread::spawn(move || {
-                let serve = std::panic::AssertUnwindSafe(|| {
-                    let mut env = StackEnv::with_hooks(&scene, &theme, &hooks, i as u64);
-                    for cmd in &rx_cmd {
-                        let reply = match cmd {
-                            Command::Reset(seed) => Reply::Reset(env.reset(seed)),
-                            Command::Step(a) => Reply::Step(Box::new(env.step(a))),
-                            Command::StepReset(a, seed) => {
-                                Reply::StepReset(Box::new(env.step(a).map(|s| {
-                                    let next = s.done.then(|| env.reset(seed));
-                                    (s, next)
-                                })))
-                            }
-                        };
-                        if tx_reply.send(reply).is_err() {
-                            break;
-                        }
-                    }
-                });
-                if let Err(payload) = std::panic::catch_unwind(serve) {
-                    let _ = tx_reply.send(Reply::Panicked(panic_message(payload.as_ref())));
-                }
-            }));
-            workers.push((tx_cmd, rx_reply));
-        }
-        Self { workers, handles }
-    }
-
-    /// Number of environments.
-    pub fn len(&self) -> usize {
-        self.workers.len()
-    }
-
-    /// Always false: there is at least one environment.
-    pub fn is_empty(&self) -> bool {
-        self.workers.is_empty()
-    }
-
-    /// Resets environment i with `seeds[i]`.
-    pub fn reset(&self, seeds: &[u64]) -> Result<Vec<[f32; 3]>, EnvError> {
-        for ((tx, _), s) in self.workers.iter().zip(seeds) {
-            tx.send(Command::Reset(*s))
-                .map_err(|_| EnvError::WorkerGone)?;
-        }
-        self.workers
-            .iter()
-            .take(seeds.len())
-            .map(|(_, rx)| match rx.recv() {
-                Ok(Reply::Reset(obs)) => Ok(obs),
-                other => Err(unexpected(other)),
-            })
-            .collect()
-    }
-
-    /// Steps environment i with `actions[i]`, all at once.
-    pub fn step(&self, actions: &[[f32; 2]]) -> Vec<Result<Step, EnvError>> {
-        self.round_trip(
-            actions.iter().map(|a| Command::Step(*a)),
-            |reply| match reply {
-                Reply::Step(r) => Some(*r),
-                _ => None,
-            },
-        )
-    }
-
-    /// As [`VecStackEnv::step`], and an environment whose episode the step ends starts its
-    /// next one at once, seeded `next_seeds[i]`, in the same round trip: its first
-    /// observation comes back beside the step (a vector environment's autoreset).
-    pub fn step_autoreset(
-        &self,
-        actions: &[[f32; 2]],
-        next_seeds: &[u64],
-    ) -> Vec<Result<Autoreset, EnvError>> {
-        let commands = actions
-            .iter()
-            .zip(next_seeds)
-            .map(|(a, s)| Command::StepReset(*a, *s));
-        self.round_trip(commands, |reply| match reply {
-            Reply::StepReset(r) => Some(*r),
-            _ => None,
-        })
-    }
-
-    /// Sends environment i the i-th command, all at once, and takes each one's reply with
-    /// `take` (`None`: not the reply expected).
-    fn round_trip<T>(
-        &self,
-        commands: impl Iterator<Item = Command>,
-        take: impl Fn(Reply) -> Option<Result<T, EnvError>>,
-    ) -> Vec<Result<T, EnvError>> {
-        let sent: Vec<bool> = self
-            .workers
-            .iter()
-            .zip(commands)
-            .map(|((tx, _), c)| tx.send(c).is_ok())
-            .collect();
-        self.workers
-            .iter()
-            .zip(sent)
-            .map(|((_, rx), ok)| match rx.recv() {
-                Ok(reply) if ok && !matches!(reply, Reply::Panicked(_)) => {
-                    take(reply).unwrap_or(Err(EnvError::WorkerGone))
-                }
-                other => Err(unexpected(other)),
-            })
-            .collect()
-    }
-}
-
-impl Drop for VecStackEnv {
-    fn drop(&mut self) {
-        self.workers.clear();
-        for h in self.handles.drain(..) {
-            let _ = h.join();
-        }
-    }
 }

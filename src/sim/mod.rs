@@ -16,6 +16,7 @@ pub mod episodes;
 pub mod events;
 pub mod geometry;
 pub mod rules;
+pub mod vector;
 
 mod attempt;
 mod spawn;

@@ -102,10 +102,11 @@ fn env_refuses_bad_actions_and_steps_after_the_end() {
 
 #[test]
 fn vectorised_envs_match_single_ones() {
-    use stackplay::sim::episodes::{StackEnv, VecStackEnv};
+    use stackplay::sim::episodes::StackEnv;
+    use stackplay::sim::vector::VecStackEnv;
     let scene = paper();
     let theme = scene.theme("capsule").expect("capsule");
-    let venv = VecStackEnv::new(&scene, theme, 2);
+    let mut venv = VecStackEnv::new(&scene, theme, 2);
     venv.reset(&[11, 12]).expect("reset");
     let actions = [[495.0, 503.0], [520.0, 480.0]];
     let steps = venv.step(&actions);
@@ -122,10 +123,11 @@ fn vectorised_envs_match_single_ones() {
 /// episodes are those of one world stepped, then reset with the next seed.
 #[test]
 fn an_autoreset_vector_step_plays_the_episodes_a_single_world_plays() {
-    use stackplay::sim::episodes::{StackEnv, VecStackEnv};
+    use stackplay::sim::episodes::StackEnv;
+    use stackplay::sim::vector::VecStackEnv;
     let scene = paper();
     let theme = scene.theme("cube").expect("cube");
-    let venv = VecStackEnv::new(&scene, theme, 2);
+    let mut venv = VecStackEnv::new(&scene, theme, 2);
     let mut single = StackEnv::new(&scene, theme);
     venv.reset(&[21, 22]).expect("reset");
     single.reset(21);
@@ -149,6 +151,47 @@ fn an_autoreset_vector_step_plays_the_episodes_a_single_world_plays() {
         }
     }
     assert!(restarted >= 1, "the centre stacks the cube at least once");
+}
+
+/// Worlds stepped asynchronously, each as soon as it is ready, play the episodes of a single
+/// world given the same seeds and actions, whatever order they finish in.
+#[test]
+fn async_worlds_play_the_episodes_single_worlds_play() {
+    use stackplay::sim::episodes::StackEnv;
+    use stackplay::sim::vector::{AsyncStackEnv, Ready};
+    let scene = paper();
+    let theme = scene.theme("sphere").expect("sphere");
+    let mut aenv = AsyncStackEnv::new(&scene, theme, 3);
+    let action = |world: usize| [495.0 + 5.0 * world as f32, 505.0];
+    let mut got = vec![Vec::new(); 3];
+    for w in 0..3 {
+        aenv.send_reset(w, 60 + w as u64).expect("reset");
+    }
+    while got.iter().any(|g: &Vec<_>| g.len() < 4) {
+        for (w, ready) in aenv.recv(1).expect("recv") {
+            if let Ready::Step(r) = ready {
+                got[w].push((*r).expect("step").0.record);
+            }
+            if got[w].len() < 4 {
+                aenv.send_step(w, action(w), 70 + w as u64).expect("step");
+            }
+        }
+    }
+    assert!(matches!(
+        aenv.recv(1),
+        Err(stackplay::sim::episodes::EnvError::NothingToReceive(1, 0))
+    ));
+    for (w, records) in got.iter().enumerate() {
+        let mut env = StackEnv::new(&scene, theme);
+        env.reset(60 + w as u64);
+        for (k, rec) in records.iter().enumerate() {
+            let s = env.step(action(w)).expect("single step");
+            assert_eq!(&s.record, rec, "world {w}, attempt {k}");
+            if s.done {
+                env.reset(70 + w as u64);
+            }
+        }
+    }
 }
 
 /// Two readers of the cycle's messages (say the env and a recorder) each see every message.

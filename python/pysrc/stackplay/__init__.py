@@ -18,12 +18,13 @@ import gymnasium
 
 from ._core import column_names, episode_seed
 from .data import cca, load_dataset, load_voxsim, novelty
-from .envs import StackEnv, VecStackEnv
+from .envs import AsyncStackEnv, StackEnv, VecStackEnv
 from .policy import Policy
 
 __all__ = [
     "StackEnv",
     "VecStackEnv",
+    "AsyncStackEnv",
     "Policy",
     "load_dataset",
     "load_voxsim",
