@@ -97,7 +97,8 @@ fn outcome_name(o: Outcome) -> &'static str {
     }
 }
 
-/// What one attempt gives gymnasium: obs, reward, terminated (stacked and the episode over),
+/// What one attempt gives gymnasium: obs, reward, terminated (every object in one tower and
+/// the episode over),
 /// truncated (over at the attempt limit), and the record row with the outcome.
 type StepTuple<'py> = (Vec<f32>, f64, bool, bool, Bound<'py, PyDict>);
 
@@ -134,7 +135,7 @@ fn step_tuple<'py>(
     (spec, use_all): (ObservationSpec, bool),
 ) -> PyResult<StepTuple<'py>> {
     // with use_all_attempts an episode runs to its limit, stacked or not: a truncation
-    let terminated = s.done && s.outcome == Outcome::Stacked && !use_all;
+    let terminated = s.complete && !use_all;
     let info = PyDict::new(py);
     info.set_item("record", record_dict(py, &s.record)?)?;
     info.set_item("outcome", outcome_name(s.outcome))?;
@@ -212,7 +213,7 @@ impl Env {
             .count()
     }
 
-    /// Bounds of the observed components: the stack height in [0, 2] (two objects), the
+    /// Bounds of the observed components: the stack height in [0, N] (the scene's objects), the
     /// centre of gravity's x and z within the action area's width either side of the
     /// destination (an object that rolls farther is observed at the bound).
     #[getter]
@@ -220,7 +221,8 @@ impl Env {
         let a = &self.scene.file.action;
         let w = a.n * a.width_per_unit;
         let spec = self.scene.file.observation;
-        (spec.keep([0.0, -w, -w]), spec.keep([2.0, w, w]))
+        let top = self.scene.file.tower.objects as f32;
+        (spec.keep([0.0, -w, -w]), spec.keep([top, w, w]))
     }
 
     /// The scene's action range n: actions in [-1, 1] map to [0, n].

@@ -165,7 +165,7 @@ pub fn policy_check(args: PolicyCheckArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&check)?);
     } else {
         println!(
-            "{} on {}: mean |action - optimum| {:.1} units, mean action ({:.1}, {:.1}), stacked {:.1}% (first attempt {:.1}%), mean episode reward {:.1}",
+            "{} on {}: mean |action - optimum| {:.1} units, mean action ({:.1}, {:.1}), stacked {:.1}% (first attempt {:.1}%), mean episode reward {:.1}{}",
             args.policy.display(),
             theme.pred,
             check.mean_abs_action_error,
@@ -173,7 +173,8 @@ pub fn policy_check(args: PolicyCheckArgs) -> Result<()> {
             check.mean_action[1],
             100.0 * check.stacked_fraction,
             100.0 * check.first_attempt_fraction,
-            check.mean_episode_reward
+            check.mean_episode_reward,
+            stackplay::sim::behaviour::towers_text(&check.towers)
         );
     }
     Ok(())

@@ -113,13 +113,14 @@ pub fn run(args: RunArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
         println!(
-            "{}: {} episodes, {} attempts, stacked {:.1}% (first attempt {:.1}%), mean episode reward {:.1}",
+            "{}: {} episodes, {} attempts, stacked {:.1}% (first attempt {:.1}%), mean episode reward {:.1}{}",
             summary.object,
             summary.episodes,
             summary.attempts,
             100.0 * summary.stacked_fraction,
             100.0 * summary.first_attempt_fraction,
-            summary.mean_episode_reward
+            summary.mean_episode_reward,
+            stackplay::sim::behaviour::towers_text(&summary.towers)
         );
         if let Some(out) = &args.out {
             println!("records written to {}", out.display());

@@ -54,7 +54,8 @@ pub struct EpisodeRecord {
     pub jitter: [f64; 3],
     pub centre_after: [f64; 3],
     pub bbox_size: [f64; 3],
-    /// Stack height (1 or 2), centre of gravity x and z relative to the destination.
+    /// Stack height after the attempt (1 to the scene's objects), centre of gravity x and z
+    /// relative to the attempt's destination.
     pub observation: [f64; 3],
     pub reward: f64,
     pub cum_reward: f64,

@@ -255,10 +255,12 @@ type ClickParams = (
 );
 
 /// A click in the window: a ray from the camera into the scene; where it meets the
-/// destination or the ground becomes the action (the theme itself is looked through).
+/// destination, the tower's top or the ground becomes the action, aimed from the attempt's
+/// destination (the theme itself is looked through).
 fn click_screen(world: &mut World, at: Vec2) {
     let scale = *world.resource::<super::resolution::RenderScale>();
     let rect = world.resource::<super::resolution::SceneRect>().0;
+    let active = world.resource::<AttemptCycle>().active_theme();
     let mut state: bevy::ecs::system::SystemState<ClickParams> =
         bevy::ecs::system::SystemState::new(world);
     let Ok((cameras, rapier, theme, windows)) = state.get(world) else {
@@ -273,7 +275,7 @@ fn click_screen(world: &mut World, at: Vec2) {
         let ray = camera.viewport_to_world(transform, at).ok()?;
         let ctx = rapier.single().ok()?;
         let mut filter = QueryFilter::default();
-        if let Ok(t) = theme.single() {
+        if let Some(t) = active.and_then(|e| theme.get(e).ok()) {
             filter = filter.exclude_collider(t);
         }
         let (_, toi) = ctx.cast_ray(ray.origin, *ray.direction, 100.0, true, filter)?;
@@ -281,7 +283,9 @@ fn click_screen(world: &mut World, at: Vec2) {
     })();
     match hit {
         Some(point) if inside => {
-            let action = world.resource::<SimSettings>().action_at(point);
+            let settings = world.resource::<SimSettings>();
+            let surface = world.resource::<AttemptCycle>().surface(settings);
+            let action = settings.action_at(point, &surface);
             aim(world, action);
         }
         _ => hint(

@@ -486,6 +486,10 @@ fn hud_ui(ctx: &egui::Context, v: &View) {
                     v.cycle.attempt()
                 ));
                 ui.label(format!("reward   {cum}"));
+                let objects = v.settings.scene.tower.objects;
+                if objects > 2 {
+                    ui.label(format!("tower    {} of {objects}", v.cycle.height()));
+                }
                 if let Some(aim) = &s.aim {
                     ui.label(format!(
                         "aiming   ({:.1}, {:.1})",

@@ -276,7 +276,12 @@ fn place_camera(orbit: Res<Orbit>, mut camera: Query<&mut Transform, With<Camera
 }
 
 /// The ground grid, the aimed-at target and the jitter arrow of the last release.
-fn draw_markers(mut gizmos: Gizmos, session: Res<Session>, settings: Res<SimSettings>) {
+fn draw_markers(
+    mut gizmos: Gizmos,
+    session: Res<Session>,
+    settings: Res<SimSettings>,
+    cycle: Res<crate::sim::AttemptCycle>,
+) {
     gizmos.grid(
         Isometry3d::new(
             Vec3::new(0.0, 0.0005, 0.0),
@@ -287,7 +292,7 @@ fn draw_markers(mut gizmos: Gizmos, session: Res<Session>, settings: Res<SimSett
         Color::srgba(1.0, 1.0, 1.0, 0.12),
     );
     if let Some(aim) = &session.aim {
-        let target = settings.target_of(aim.action);
+        let target = settings.target_of(aim.action, &cycle.surface(&settings));
         gizmos.sphere(Isometry3d::from_translation(target), 0.006, TARGET);
         gizmos.line(target, target + Vec3::Y * 0.08, TARGET);
     }

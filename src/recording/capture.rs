@@ -119,7 +119,7 @@ impl Capture {
         }
         let ended: Vec<AttemptResult> = seen.finished.read().map(|m| m.0).collect();
         if (pose_due || !ended.is_empty())
-            && let Ok(pose) = seen.theme.single()
+            && let Some(Ok(pose)) = seen.cycle.active_theme().map(|e| seen.theme.get(e))
         {
             self.batch.push(WorldEvent::Pose { t, pose: *pose });
         }
@@ -145,6 +145,7 @@ struct Seen<'w, 's> {
     started: MessageReader<'w, 's, EpisodeStarted>,
     released: MessageReader<'w, 's, Released>,
     finished: MessageReader<'w, 's, AttemptFinished>,
+    cycle: Res<'w, crate::sim::AttemptCycle>,
     theme: Query<'w, 's, &'static Transform, With<Theme>>,
 }
 

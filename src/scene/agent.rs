@@ -1,6 +1,8 @@
 //! The agent's options in a scene, as BabyVW's `StackingAgent` names them: the reward
 //! formula and its multipliers, whether an episode goes on after a stack
-//! (`useAllAttempts`), and what the agent observes (`useHeight`, `useCenterOfGravity`).
+//! (`useAllAttempts`), what the agent observes (`useHeight`, `useCenterOfGravity`), and
+//! how many objects the world holds and which is the destination (`numInteractableObjs`,
+//! `destSelectionMethod`).
 //! Observation noise (`noisyVectors`) is `noise.observation_sd`; `randomizeStartRotation`
 //! is `start_rotation: RandomAxisAligned`.
 
@@ -115,8 +117,66 @@ impl RewardRule {
     }
 }
 
-/// The observation's components, in order: the stack's height (1 or 2), then the theme's
-/// centre of gravity x and z relative to the destination, in destination widths.
+/// How each attempt's destination is chosen (BabyVW's `DestinationSelection`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum DestinationSelection {
+    /// Always the scene's destination (BabyVW: only for two-object tasks; the default).
+    #[default]
+    Consistent,
+    /// The top of the tower: the highest object whose top is clear.
+    Highest,
+}
+
+/// The objects of the world: the destination and `objects - 1` theme objects of the kind
+/// being stacked, waiting on the ground in a row behind the first one's place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TowerSpec {
+    /// `numInteractableObjs`: objects in the world, the destination included (default 2).
+    /// An episode ends when they all stand in one tower, or after the last attempt.
+    pub objects: u32,
+    /// `destSelectionMethod`: where each attempt puts its theme (default `Consistent`).
+    pub destination: DestinationSelection,
+}
+
+impl Default for TowerSpec {
+    fn default() -> Self {
+        Self {
+            objects: 2,
+            destination: DestinationSelection::Consistent,
+        }
+    }
+}
+
+/// The most objects a tower scene may hold.
+pub const MAX_OBJECTS: u32 = 8;
+
+impl TowerSpec {
+    pub(super) fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        if !(2..=MAX_OBJECTS).contains(&self.objects) {
+            return Err(ConfigError::invalid(
+                path,
+                "tower.objects",
+                format!(
+                    "must be from 2 to {MAX_OBJECTS} (the destination and at least one theme), got {}",
+                    self.objects
+                ),
+            ));
+        }
+        if self.objects > 2 && self.destination == DestinationSelection::Consistent {
+            return Err(ConfigError::invalid(
+                path,
+                "tower.destination",
+                "with more than two objects the destination must be `Highest` (`Consistent` puts every theme on the same spot)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The observation's components, in order: the stack's height (1 to the scene's objects),
+/// then the theme's centre of gravity x and z relative to the attempt's destination, in
+/// destination widths.
 pub const OBSERVATION_LAYOUT: [&str; 3] = ["stack_height", "cog_x", "cog_z"];
 
 /// What the agent observes after each attempt, in this order. The records keep all three
@@ -124,7 +184,7 @@ pub const OBSERVATION_LAYOUT: [&str; 3] = ["stack_height", "cog_x", "cog_z"];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObservationSpec {
-    /// `useHeight`: the stack's height, 1 or 2 (default on).
+    /// `useHeight`: the stack's height, 1 to the scene's objects (default on).
     pub height: bool,
     /// `useCenterOfGravity`: the theme's centre of gravity x and z relative to the
     /// destination, in destination widths (default on).

@@ -14,7 +14,10 @@ use crate::objects::{ObjectDef, ObjectLibrary};
 
 mod agent;
 
-pub use agent::{OBSERVATION_LAYOUT, ObservationSpec, RewardRule, StackChange};
+pub use agent::{
+    DestinationSelection, MAX_OBJECTS, OBSERVATION_LAYOUT, ObservationSpec, RewardRule,
+    StackChange, TowerSpec,
+};
 
 /// The scene used when none is given.
 pub const DEFAULT_SCENE: &str = "scenes/paper.ron";
@@ -241,6 +244,10 @@ pub struct SceneFile {
     /// What the agent observes (BabyVW's `useHeight`, `useCenterOfGravity`; both on).
     #[serde(default)]
     pub observation: ObservationSpec,
+    /// How many objects the world holds and how each attempt's destination is chosen
+    /// (BabyVW's `numInteractableObjs`, `destSelectionMethod`; default two, `Consistent`).
+    #[serde(default)]
+    pub tower: TowerSpec,
 }
 
 /// The scene's noise models; every draw comes from the seeded RNGs (same seed, same bytes).
@@ -382,6 +389,7 @@ impl SceneFile {
         self.validate_action(path)?;
         self.reward.validate(path)?;
         self.observation.validate(path)?;
+        self.tower.validate(path)?;
         self.validate_protocol(path)
     }
 

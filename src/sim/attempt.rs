@@ -3,9 +3,14 @@
 
 use super::*;
 
-/// Where the theme goes for an action: its position (lowest point just above the surface it
-/// lands on) and the action's point on that surface.
-pub(super) fn placement(s: &SimSettings, action: [f32; 2], rot: Quat) -> (Vec3, Vec3) {
+/// Where the theme goes for an action on `surface`: its position (lowest point just above
+/// the surface it lands on, or the ground beside it) and the action's point on that surface.
+pub(super) fn placement(
+    s: &SimSettings,
+    action: [f32; 2],
+    rot: Quat,
+    surface: &Surface,
+) -> (Vec3, Vec3) {
     let (lo, hi) = geometry::aabb(&s.theme.shape, rot);
     let [off_x, off_z] = geometry::action_to_offset(
         action,
@@ -13,12 +18,13 @@ pub(super) fn placement(s: &SimSettings, action: [f32; 2], rot: Quat) -> (Vec3, 
         s.dest_width(),
         s.scene.action.width_per_unit,
     );
-    let (dlo, dhi) = geometry::local_aabb(&s.destination.shape);
+    let (off_x, off_z) = (off_x + surface.origin.x, off_z + surface.origin.y);
+    let (dlo, dhi) = (surface.lo, surface.hi);
     let overlaps = off_x + lo.x < dhi.x
         && off_x + hi.x > dlo.x
         && off_z + lo.z < dhi.z
         && off_z + hi.z > dlo.z;
-    let surface = if overlaps { dest_top(s) } else { 0.0 };
+    let surface = if overlaps { dhi.y } else { 0.0 };
     let pos = Vec3::new(
         off_x - 0.5 * (lo.x + hi.x),
         surface - lo.y + s.scene.place_gap,
@@ -61,7 +67,7 @@ pub(super) fn dragged_action(
     widths: f32,
 ) -> [f32; 2] {
     let act = &s.scene.action;
-    let aim = s.target_of(action);
+    let aim = s.target_of(action, &s.base_surface());
     let delta = [lies_at.x - aim.x, lies_at.z - aim.z];
     let axis = usize::from(delta[1].abs() > delta[0].abs());
     let shift = (widths * s.dest_width()).min(delta[axis].abs()) * delta[axis].signum();
@@ -82,7 +88,9 @@ pub(super) fn start_attempt(
     let Some(action) = cycle.pending.take() else {
         return;
     };
-    let Ok((mut transform, mut velocity, mut impulse)) = theme.single_mut() else {
+    let Some(Ok((mut transform, mut velocity, mut impulse))) =
+        cycle.active.map(|e| theme.get_mut(e))
+    else {
         return;
     };
     let s = &*settings;
@@ -108,7 +116,8 @@ pub(super) fn start_attempt(
         placed
     };
     let misfire = noise.voxsim_misfire > 0.0 && cycle.rng.random::<f32>() < noise.voxsim_misfire;
-    let (intended, target) = placement(s, placed, rot);
+    let surface = cycle.surface(s);
+    let (intended, target) = placement(s, placed, rot, &surface);
     let angle = cycle.rng.random_range(0.0..std::f32::consts::TAU);
     let jitter = if misfire {
         Vec3::ZERO
@@ -167,13 +176,15 @@ pub(super) fn v3(v: Vec3) -> [f64; 3] {
     [f64::from(v.x), f64::from(v.y), f64::from(v.z)]
 }
 
-/// The record of the attempt just judged (counted in `cycle`, reward `r`), and the
-/// observation it leaves: stacked height and the centre of gravity in destination widths.
+/// The record of the attempt just judged (counted in `cycle`, reward `r`, leaving a tower
+/// of `height` and put on `surface`), and the observation it leaves: the tower's height and
+/// the centre of gravity relative to the surface, in destination widths.
 pub(super) fn attempt_record(
     s: &SimSettings,
     cycle: &AttemptCycle,
     transform: &Transform,
-    stacked: bool,
+    height: u32,
+    surface: &Surface,
     r: f64,
 ) -> (EpisodeRecord, [f32; 3]) {
     let flight = &cycle.flight;
@@ -187,8 +198,11 @@ pub(super) fn attempt_record(
         CogAt::Settled => centre,
     };
     let width = s.dest_width();
-    let height = if stacked { 2.0 } else { 1.0 };
-    let obs = [height, cog_pos.x / width, cog_pos.z / width];
+    let obs = [
+        height as f32,
+        (cog_pos.x - surface.origin.x) / width,
+        (cog_pos.z - surface.origin.y) / width,
+    ];
     let record = EpisodeRecord {
         episode: cycle.episode,
         theme_type: s.theme.type_id,
@@ -209,40 +223,99 @@ pub(super) fn attempt_record(
     (record, obs)
 }
 
+/// What a settle step sees of the world: the bodies and their contacts.
+#[derive(bevy::ecs::system::SystemParam)]
+pub(super) struct Bodies<'w, 's> {
+    context: ReadRapierContext<'w, 's>,
+    themes: Query<'w, 's, (Entity, &'static Transform, &'static Velocity), With<Theme>>,
+    dest: Query<'w, 's, Entity, With<Destination>>,
+    ground: Query<'w, 's, Entity, With<Ground>>,
+}
+
+/// The theme objects standing in the tower, bottom up: from the destination, each next one
+/// touches the one below, not the ground, and has its middle above the one below's top.
+fn tower_of(
+    s: &SimSettings,
+    ctx: &RapierContext,
+    (dest, ground): (Entity, Entity),
+    pieces: &[(Entity, Transform)],
+) -> Vec<Entity> {
+    let mut tower = Vec::new();
+    let (mut below, mut top) = (dest, dest_top(s));
+    while let Some((e, t)) = pieces.iter().find(|(e, t)| {
+        !tower.contains(e)
+            && t.translation.y >= -1.0
+            && in_contact(ctx, *e, below)
+            && !in_contact(ctx, *e, ground)
+            && t.translation.y + middle(&s.theme.shape, t.rotation).y > top
+    }) {
+        tower.push(*e);
+        below = *e;
+        top = s.piece_surface(*e, t).hi.y;
+    }
+    tower
+}
+
+/// The next attempt's theme (the first not in the tower; with a full tower, the top one)
+/// and where it goes (the scene's destination, or with `Highest` the tower's top).
+fn next_attempt(
+    s: &SimSettings,
+    cycle: &AttemptCycle,
+    pieces: &[(Entity, Transform)],
+) -> (Option<Entity>, Surface) {
+    let free = cycle.pieces.iter().find(|e| !cycle.tower.contains(e));
+    let active = free.or(cycle.tower.last()).copied();
+    let below = match free {
+        Some(_) => cycle.tower.last(),
+        None => cycle.tower.len().checked_sub(2).map(|i| &cycle.tower[i]),
+    };
+    let surface = match (s.scene.tower.destination, below) {
+        (crate::scene::DestinationSelection::Highest, Some(top)) => pieces
+            .iter()
+            .find(|(e, _)| e == top)
+            .map_or_else(|| s.base_surface(), |(e, t)| s.piece_surface(*e, t)),
+        _ => s.base_surface(),
+    };
+    (active, surface)
+}
+
 pub(super) fn judge_attempt(
     mut finished: MessageWriter<AttemptFinished>,
     mut cycle: ResMut<AttemptCycle>,
     settings: Res<SimSettings>,
-    context: ReadRapierContext,
-    theme: Query<(Entity, &Transform, &Velocity), With<Theme>>,
-    dest: Query<Entity, With<Destination>>,
-    ground: Query<Entity, With<Ground>>,
+    bodies: Bodies,
 ) {
     if cycle.phase != Phase::Settling {
         return;
     }
-    let (Ok((theme_e, transform, velocity)), Ok(dest_e), Ok(ground_e), Ok(ctx)) = (
-        theme.single(),
-        dest.single(),
-        ground.single(),
-        context.single(),
+    let (Some(Ok((theme_e, transform, _))), Ok(dest_e), Ok(ground_e), Ok(ctx)) = (
+        cycle.active.map(|e| bodies.themes.get(e)),
+        bodies.dest.single(),
+        bodies.ground.single(),
+        bodies.context.single(),
     ) else {
         return;
     };
     let s = &*settings;
+    let surface = cycle.surface(s);
     let lost = transform.translation.y < -1.0;
-    let on_dest = in_contact(&ctx, theme_e, dest_e);
+    let on_dest = in_contact(&ctx, theme_e, surface.piece.unwrap_or(dest_e));
     let on_ground = in_contact(&ctx, theme_e, ground_e);
-    let still = velocity.linear.length() < s.scene.settle.linear_threshold
-        && velocity.angular.length() < s.scene.settle.angular_threshold;
+    let settle = &s.scene.settle;
+    let still = bodies.themes.iter().all(|(_, _, v)| {
+        v.linear.length() < settle.linear_threshold && v.angular.length() < settle.angular_threshold
+    });
     if !cycle.flight.settles(s, on_dest, on_ground, still) && !lost {
         return;
     }
+    let pieces: Vec<(Entity, Transform)> = cycle
+        .pieces
+        .iter()
+        .filter_map(|e| bodies.themes.get(*e).ok().map(|(e, t, _)| (e, *t)))
+        .collect();
+    let tower = tower_of(s, &ctx, (dest_e, ground_e), &pieces);
     let flight = cycle.flight;
-    // The middle of the theme's box, not its origin, must be above the top: a mesh's
-    // origin may lie anywhere (for the centred shapes the two are the same number).
-    let middle_y = transform.translation.y + middle(&s.theme.shape, transform.rotation).y;
-    let stacked = on_dest && !on_ground && !lost && middle_y > dest_top(s);
+    let stacked = tower.contains(&theme_e);
     let outcome = if stacked {
         Outcome::Stacked
     } else if flight.touched_dest {
@@ -253,19 +326,23 @@ pub(super) fn judge_attempt(
     cycle.attempt += 1;
     let attempt = cycle.attempt;
     let max_attempts = s.scene.attempts_per_episode;
-    let after = if stacked { 2 } else { 1 };
+    let objects = s.scene.tower.objects;
+    let (before, after) = (cycle.height, 1 + tower.len() as u32);
     let r = s.scene.reward.reward(crate::scene::StackChange {
-        before: cycle.height,
+        before,
         after,
-        objects: 2,
+        objects,
         attempt,
         max_attempts,
         touched: flight.touched_dest,
     });
     cycle.height = after;
     cycle.cum_reward += r;
-    let (record, obs) = attempt_record(s, &cycle, transform, stacked, r);
-    let done = (stacked && !s.scene.use_all_attempts) || attempt >= max_attempts;
+    let (record, obs) = attempt_record(s, &cycle, transform, after, &surface, r);
+    cycle.tower = tower;
+    let (active, next) = next_attempt(s, &cycle, &pieces);
+    (cycle.active, cycle.surface) = (active, Some(next));
+    let done = (after == objects && !s.scene.use_all_attempts) || attempt >= max_attempts;
     cycle.phase = if done {
         Phase::EpisodeOver
     } else {
@@ -278,5 +355,7 @@ pub(super) fn judge_attempt(
         done,
         steps: flight.steps,
         attempt,
+        height_before: before,
+        height_after: after,
     }));
 }

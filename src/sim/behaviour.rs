@@ -1,6 +1,6 @@
 //! How a run of episodes went (the behaviour table of `run` and `policy-check`): episodes
 //! and attempts, the fraction stacked and stacked at the first attempt, the mean episode
-//! reward, from its records.
+//! reward, from its records; in a tower scene, how often each tower height was reached.
 
 use serde::Serialize;
 
@@ -17,6 +17,56 @@ pub struct RunSummary {
     /// Episodes stacked on their first attempt.
     pub first_attempt_fraction: f64,
     pub mean_episode_reward: f64,
+    /// In a tower scene (some attempt left more than two objects standing), for each
+    /// height from 2 up, the share of episodes that reached it at some attempt; empty
+    /// otherwise (and then not in the JSON).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub towers: Vec<TowerShare>,
+}
+
+/// The share of episodes that reached a tower of `height` objects.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TowerShare {
+    pub height: u32,
+    pub fraction: f64,
+}
+
+/// Per height from 2 up to the highest in `records`, the share of episodes that reached a
+/// tower that high; empty when no tower grew past two.
+pub fn tower_shares(records: &[EpisodeRecord]) -> Vec<TowerShare> {
+    let mut highest: Vec<u32> = Vec::new();
+    for (i, r) in records.iter().enumerate() {
+        let h = r.observation[0].max(1.0) as u32;
+        let new_episode = i == 0 || records[i - 1].episode != r.episode;
+        match highest.last_mut() {
+            Some(m) if !new_episode => *m = (*m).max(h),
+            _ => highest.push(h),
+        }
+    }
+    let top = highest.iter().copied().max().unwrap_or(0);
+    if top <= 2 {
+        return Vec::new();
+    }
+    let n = highest.len() as f64;
+    (2..=top)
+        .map(|height| TowerShare {
+            height,
+            fraction: highest.iter().filter(|m| **m >= height).count() as f64 / n,
+        })
+        .collect()
+}
+
+/// The tower shares as text: "towers reached: 2 objects 100.0%, 3 objects 95.0%", or ""
+/// when there are none.
+pub fn towers_text(towers: &[TowerShare]) -> String {
+    if towers.is_empty() {
+        return String::new();
+    }
+    let parts: Vec<String> = towers
+        .iter()
+        .map(|t| format!("{} objects {:.1}%", t.height, 100.0 * t.fraction))
+        .collect();
+    format!("; towers reached: {}", parts.join(", "))
 }
 
 /// The reward of each episode: the cumulative reward of its last attempt.
@@ -72,6 +122,7 @@ impl RunSummary {
             } else {
                 total_reward / episodes as f64
             },
+            towers: tower_shares(records),
         }
     }
 }
@@ -114,5 +165,34 @@ mod tests {
         ];
         let s = RunSummary::of("x", &kept);
         assert_eq!((s.stacked_fraction, s.first_attempt_fraction), (0.5, 1.0));
+        assert!(s.towers.is_empty(), "no tower past two objects");
+    }
+
+    #[test]
+    fn tower_shares_count_each_episodes_highest_tower() {
+        let at = |episode, height| EpisodeRecord {
+            episode,
+            observation: [height, 0.0, 0.0],
+            ..Default::default()
+        };
+        // Episode 0 reaches 3 then falls back to 2; episode 1 reaches 2; episode 2 none;
+        // episode 3 builds 2 then 3 then 4.
+        let rows = [
+            at(0, 2.0),
+            at(0, 3.0),
+            at(0, 2.0),
+            at(1, 2.0),
+            at(2, 1.0),
+            at(3, 2.0),
+            at(3, 3.0),
+            at(3, 4.0),
+        ];
+        let shares = tower_shares(&rows);
+        let got: Vec<(u32, f64)> = shares.iter().map(|t| (t.height, t.fraction)).collect();
+        assert_eq!(got, [(2, 0.75), (3, 0.5), (4, 0.25)]);
+        assert_eq!(
+            towers_text(&shares),
+            "; towers reached: 2 objects 75.0%, 3 objects 50.0%, 4 objects 25.0%"
+        );
     }
 }

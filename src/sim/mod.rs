@@ -2,13 +2,17 @@
 //! observation and reward. It knows nothing about rendering; the window adds that on top.
 //!
 //! One attempt: the theme is picked up as it lies, placed at the action's offset with its
-//! lowest point just on the destination's top (or on the ground beside it on a miss),
+//! lowest point just on the attempt's destination's top (or on the ground beside it on a miss),
 //! released with a jitter impulse, simulated until it rests, has lain on the ground for a
 //! while, or the settle limit passes, then judged.
 //!
 //! The physics step and the cycle run in their own schedule, [`SimStep`], which the driver
 //! runs: as often as it needs headless, k times a frame, once a frame, or not at all in a
 //! window. What happens is published as messages ([`events`]).
+//!
+//! A tower scene (`tower.objects` > 2) holds several theme objects: each attempt takes the
+//! first one not in the tower and puts it on the tower's top ([`Surface`]); the tower is
+//! counted after every attempt by following resting contacts up from the destination.
 
 pub mod behaviour;
 pub mod drive;
@@ -87,23 +91,46 @@ impl SimSettings {
         hi.x - lo.x
     }
 
-    /// The action that aims at the world point `point` (its x and z).
-    pub fn action_at(&self, point: Vec3) -> [f32; 2] {
+    /// The action that aims at the world point `point` (its x and z) on `surface`.
+    pub fn action_at(&self, point: Vec3, surface: &Surface) -> [f32; 2] {
         let a = &self.scene.action;
         geometry::offset_to_action(
-            [point.x, point.z],
+            [point.x - surface.origin.x, point.z - surface.origin.y],
             a.optimum(),
             self.dest_width(),
             a.width_per_unit,
         )
     }
 
-    /// Where `action` aims: its point on the destination's top.
-    pub fn target_of(&self, action: [f32; 2]) -> Vec3 {
+    /// Where `action` aims: its point on the top of `surface`.
+    pub fn target_of(&self, action: [f32; 2], surface: &Surface) -> Vec3 {
         let a = &self.scene.action;
         let [x, z] =
             geometry::action_to_offset(action, a.optimum(), self.dest_width(), a.width_per_unit);
-        Vec3::new(x, dest_top(self), z)
+        Vec3::new(x + surface.origin.x, surface.hi.y, z + surface.origin.y)
+    }
+
+    /// The scene's destination as an attempt's surface: its origin at the world's, its
+    /// bottom on the ground.
+    pub fn base_surface(&self) -> Surface {
+        let (lo, hi) = geometry::local_aabb(&self.destination.shape);
+        Surface {
+            piece: None,
+            origin: Vec2::ZERO,
+            lo: Vec3::new(lo.x, 0.0, lo.z),
+            hi: Vec3::new(hi.x, dest_top(self), hi.z),
+        }
+    }
+
+    /// A theme object lying at `t` as an attempt's surface.
+    fn piece_surface(&self, piece: Entity, t: &Transform) -> Surface {
+        let (lo, hi) = geometry::aabb(&self.theme.shape, t.rotation);
+        Surface {
+            piece: Some(piece),
+            origin: Vec2::new(t.translation.x, t.translation.z),
+            lo: t.translation + lo,
+            hi: t.translation + hi,
+        }
     }
 
     fn jitter_magnitude(&self) -> f32 {
@@ -120,9 +147,23 @@ impl SimSettings {
 #[derive(Component)]
 pub struct Destination;
 
-/// Marks the theme object being stacked.
+/// Marks a theme object: the one being stacked, or in a tower scene any of them
+/// ([`AttemptCycle::active_theme`] says which one the attempt moves).
 #[derive(Component)]
 pub struct Theme;
+
+/// Where an attempt puts its theme: the scene's destination or, in a tower scene with
+/// `Highest` destinations, the theme object on top of the tower.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Surface {
+    /// The theme object it is; `None` for the scene's destination.
+    pub piece: Option<Entity>,
+    /// The point actions are offsets from (x, z): the body's origin.
+    pub origin: Vec2,
+    /// Its world box, low and high corners.
+    pub lo: Vec3,
+    pub hi: Vec3,
+}
 
 /// Marks the ground.
 #[derive(Component)]
@@ -185,6 +226,10 @@ pub struct AttemptResult {
     pub steps: u32,
     /// 1-based attempt in its episode.
     pub attempt: u32,
+    /// Objects in the tower before and after the attempt (1: the destination alone); the
+    /// record's `obs_height` is the after.
+    pub height_before: u32,
+    pub height_after: u32,
 }
 
 /// The attempt state machine, driven by whoever supplies actions (an agent, a person, a test).
@@ -196,6 +241,14 @@ pub struct AttemptCycle {
     cum_reward: f64,
     /// Objects in the stack now (1: the destination alone).
     height: u32,
+    /// The episode's theme objects, in the order they are taken.
+    pieces: Vec<Entity>,
+    /// The theme object of the next (or current) attempt.
+    active: Option<Entity>,
+    /// The theme objects standing in the tower, bottom up.
+    tower: Vec<Entity>,
+    /// Where the next (or current) attempt puts its theme.
+    surface: Option<Surface>,
     rng: ChaCha8Rng,
     episode_request: Option<(u32, u64)>,
     pending: Option<[f32; 2]>,
@@ -213,6 +266,10 @@ impl AttemptCycle {
             attempt: 0,
             cum_reward: 0.0,
             height: 1,
+            pieces: Vec::new(),
+            active: None,
+            tower: Vec::new(),
+            surface: None,
             rng: ChaCha8Rng::seed_from_u64(0),
             episode_request: None,
             pending: None,
@@ -279,6 +336,22 @@ impl AttemptCycle {
     /// The episode's cumulative reward so far.
     pub fn cum_reward(&self) -> f64 {
         self.cum_reward
+    }
+
+    /// Objects in the tower now (1: the destination alone).
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// The theme object the next (or current) attempt moves; none before an episode.
+    pub fn active_theme(&self) -> Option<Entity> {
+        self.active
+    }
+
+    /// Where the next (or current) attempt puts its theme; the scene's destination
+    /// before an episode.
+    pub fn surface(&self, settings: &SimSettings) -> Surface {
+        self.surface.unwrap_or_else(|| settings.base_surface())
     }
 }
 

@@ -96,11 +96,12 @@ pub(super) fn spawn_static_world(mut commands: Commands, settings: Res<SimSettin
     ));
 }
 
-/// Where a theme waits at the start of an episode: on the ground, three widths from the destination.
-pub(super) fn home_position(settings: &SimSettings, rot: Quat) -> Vec3 {
+/// Where theme object `k` waits at the start of an episode: on the ground, the first three
+/// widths from the destination, each further one three widths further along.
+pub(super) fn home_position(settings: &SimSettings, rot: Quat, k: u32) -> Vec3 {
     let (lo, _) = geometry::aabb(&settings.theme.shape, rot);
     Vec3::new(
-        -3.0 * settings.dest_width(),
+        -3.0 * (1.0 + k as f32) * settings.dest_width(),
         -lo.y + settings.scene.place_gap,
         0.0,
     )
@@ -133,25 +134,34 @@ pub(super) fn spawn_episode(
         commands.entity(e).despawn();
     }
     cycle.rng = ChaCha8Rng::seed_from_u64(seed);
-    let rot = start_rotation(settings.scene.start_rotation, &mut cycle.rng);
     let physics = &settings.scene.physics;
-    commands.spawn((
-        Theme,
-        Name::new(settings.theme.pred.clone()),
-        RigidBody::Dynamic,
-        material_bundle(&settings.theme),
-        Velocity::zero(),
-        ExternalImpulse::default(),
-        Damping {
-            linear_damping: physics.linear_damping,
-            angular_damping: physics.angular_damping,
-        },
-        Transform::from_translation(home_position(&settings, rot)).with_rotation(rot),
-        Sleeping {
-            sleeping: settings.scene.start_asleep,
-            ..default()
-        },
-    ));
+    cycle.pieces.clear();
+    for k in 0..settings.scene.tower.objects - 1 {
+        let rot = start_rotation(settings.scene.start_rotation, &mut cycle.rng);
+        let piece = commands
+            .spawn((
+                Theme,
+                Name::new(settings.theme.pred.clone()),
+                RigidBody::Dynamic,
+                material_bundle(&settings.theme),
+                Velocity::zero(),
+                ExternalImpulse::default(),
+                Damping {
+                    linear_damping: physics.linear_damping,
+                    angular_damping: physics.angular_damping,
+                },
+                Transform::from_translation(home_position(&settings, rot, k)).with_rotation(rot),
+                Sleeping {
+                    sleeping: settings.scene.start_asleep,
+                    ..default()
+                },
+            ))
+            .id();
+        cycle.pieces.push(piece);
+    }
+    cycle.active = cycle.pieces.first().copied();
+    cycle.tower.clear();
+    cycle.surface = Some(settings.base_surface());
     cycle.episode = episode;
     cycle.attempt = 0;
     cycle.cum_reward = 0.0;

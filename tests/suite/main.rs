@@ -30,5 +30,6 @@ mod size_features;
 mod sweep;
 mod td3;
 mod td3_pendulum;
+mod tower;
 mod voxsim_layouts;
 mod window;

@@ -12,6 +12,11 @@ use crate::common::tmp_dir as tmp;
 
 /// A copy of the paper's scene whose destination is a magenta cube (`marker`).
 fn marker_scene(dir: &Path) -> PathBuf {
+    marker_copy(dir, "scenes/paper.ron")
+}
+
+/// A copy of `scene` (a path in the checkout) whose destination is a magenta cube.
+fn marker_copy(dir: &Path, scene: &str) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let objects = dir.join("objects");
     std::fs::create_dir_all(&objects).expect("objects dir");
@@ -29,7 +34,7 @@ fn marker_scene(dir: &Path) -> PathBuf {
         "the cube's colour line moved"
     );
     std::fs::write(objects.join("marker.ron"), marker).expect("marker");
-    let scene = std::fs::read_to_string(root.join("scenes/paper.ron"))
+    let scene = std::fs::read_to_string(root.join(scene))
         .expect("scene")
         .replace(
             "objects_dir: \"../assets/objects\"",
@@ -42,7 +47,11 @@ fn marker_scene(dir: &Path) -> PathBuf {
 }
 
 fn gui(dir: &Path, script: &str, extra: &[&str]) -> (serde_json::Value, String) {
-    let scene = marker_scene(dir);
+    gui_on(dir, &marker_scene(dir), script, extra)
+}
+
+/// The window on `scene`, run by `script`: its stats and its standard error.
+fn gui_on(dir: &Path, scene: &Path, script: &str, extra: &[&str]) -> (serde_json::Value, String) {
     let script_path = dir.join("script.ron");
     std::fs::write(&script_path, script).expect("script");
     let stats = dir.join("stats.json");
@@ -51,7 +60,7 @@ fn gui(dir: &Path, script: &str, extra: &[&str]) -> (serde_json::Value, String) 
         .args(["-a", "-s", "-screen 0 1280x1100x24"])
         .arg(env!("CARGO_BIN_EXE_stackplay"))
         .args(["gui", "--scene"])
-        .arg(&scene)
+        .arg(scene)
         .arg("--script")
         .arg(&script_path)
         .arg("--stats")
@@ -67,20 +76,13 @@ fn gui(dir: &Path, script: &str, extra: &[&str]) -> (serde_json::Value, String) 
 
 /// Pixels of `png` that are `like`, and how many distinct colours it has.
 fn pixels_like(png: &Path, like: impl Fn([u8; 3]) -> bool) -> (usize, usize) {
-    let decoder = png::Decoder::new(std::io::BufReader::new(
-        std::fs::File::open(png).expect("png"),
-    ));
-    let mut reader = decoder.read_info().expect("png header");
-    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
-    let info = reader.next_frame(&mut buf).expect("png data");
-    let channels = info.color_type.samples();
     let mut n = 0;
     let mut colours = std::collections::BTreeSet::new();
-    for px in buf[..info.buffer_size()].chunks_exact(channels) {
-        if like([px[0], px[1], px[2]]) {
+    for px in rgb_rows(png).into_iter().flatten() {
+        if like(px) {
             n += 1;
         }
-        colours.insert([px[0] / 16, px[1] / 16, px[2] / 16]);
+        colours.insert(px.map(|c| c / 16));
     }
     (n, colours.len())
 }
@@ -175,6 +177,102 @@ fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
         table["objects"],
         serde_json::json!(["cube", "sphere"]),
         "{table}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The pixels of `png` as rows of RGB.
+fn rgb_rows(png: &Path) -> Vec<Vec<[u8; 3]>> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(png).expect("png"),
+    ));
+    let mut reader = decoder.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("png data");
+    let channels = info.color_type.samples();
+    buf[..info.buffer_size()]
+        .chunks_exact(info.width as usize * channels)
+        .map(|row| {
+            row.chunks_exact(channels)
+                .map(|p| [p[0], p[1], p[2]])
+                .collect()
+        })
+        .collect()
+}
+
+/// The box (first row, first and last column) of the pixels that are `like`.
+fn box_of(rows: &[Vec<[u8; 3]>], like: impl Fn([u8; 3]) -> bool) -> Option<(usize, usize, usize)> {
+    let hits = || {
+        rows.iter().enumerate().flat_map(|(y, r)| {
+            r.iter()
+                .enumerate()
+                .filter(|(_, p)| like(**p))
+                .map(move |(x, _)| (y, x))
+        })
+    };
+    let top = hits().map(|(y, _)| y).min()?;
+    let left = hits().map(|(_, x)| x).min()?;
+    let right = hits().map(|(_, x)| x).max()?;
+    Some((top, left, right))
+}
+
+/// How many pixels that are `like` lie above row `top` between columns `left` and `right`.
+fn count_above(
+    rows: &[Vec<[u8; 3]>],
+    like: impl Fn([u8; 3]) -> bool,
+    (top, left, right): (usize, usize, usize),
+) -> usize {
+    rows[..top]
+        .iter()
+        .map(|r| r[left..=right].iter().filter(|p| like(**p)).count())
+        .sum()
+}
+
+/// The cube's terracotta under any light: red well above green and blue.
+fn terracotta([r, g, b]: [u8; 3]) -> bool {
+    r > 80
+        && u16::from(g) * 3 < u16::from(r) * 2
+        && u16::from(b) * 2 < u16::from(r)
+        && !magenta([r, g, b])
+}
+
+#[test]
+fn a_tower_scene_draws_every_cube_and_clicks_build_on_the_top() {
+    let dir = tmp("tower");
+    let scene = marker_copy(&dir, "scenes/tower3.ron");
+    let (stats, err) = gui_on(
+        &dir,
+        &scene,
+        r#"[
+            SelectObject("cube"),
+            Screenshot("before.png"),
+            ClickAction(500.0, 500.0),
+            ClickAction(520.0, 500.0),
+            Screenshot("tower.png"),
+            Quit,
+        ]"#,
+        &[],
+    );
+    let all = stats["attempts"].as_array().expect("attempts");
+    let person: Vec<_> = all.iter().filter(|a| a["by"] == "person").collect();
+    assert_eq!(person.len(), 2, "{stats}\n{err}");
+    for (a, reward) in person.iter().zip([1000.0, 1800.0]) {
+        assert_eq!(a["outcome"], "stacked", "{stats}");
+        assert_eq!(a["reward"], reward, "{stats}");
+    }
+    // Two cubes stand on the magenta destination: the cube's colour fills the column above
+    // its top, where before the clicks (the cubes waiting on the ground beside it) none was.
+    let (tower, before) = (
+        rgb_rows(&dir.join("tower.png")),
+        rgb_rows(&dir.join("before.png")),
+    );
+    let column = box_of(&tower, magenta).expect("the destination is drawn");
+    let above = count_above(&tower, terracotta, column);
+    let was = count_above(&before, terracotta, column);
+    eprintln!("tower: {above} cube pixels above the destination, {was} before");
+    assert!(
+        above > 10_000 && was < 500,
+        "{above} cube pixels above the destination's top, {was} before the tower"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -15,6 +15,11 @@ pub struct PolicyCheck {
     pub mean_action: [f64; 2],
     pub episodes: usize,
     pub attempts: usize,
+    /// In a tower scene, the share of episodes reaching each height (see [`RunSummary`]).
+    ///
+    /// [`RunSummary`]: crate::sim::behaviour::RunSummary
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub towers: Vec<crate::sim::behaviour::TowerShare>,
 }
 
 /// Figures of a policy from the records of its episodes, against the scene's optimum.
@@ -41,6 +46,7 @@ pub fn check_records(
         mean_action: [mean(0), mean(1)],
         episodes: s.episodes,
         attempts: s.attempts,
+        towers: s.towers,
     }
 }
 

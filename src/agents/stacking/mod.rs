@@ -19,7 +19,6 @@ use crate::dataset::record::EpisodeRecord;
 use crate::objects::ObjectDef;
 use crate::observe::{Observer, Report};
 use crate::scene::{ObservationSpec, Scene};
-use crate::sim::Outcome;
 use crate::sim::episodes::{EnvError, EnvHooks, Policy, RunSpec, StackEnv};
 
 /// Rewards reach the networks multiplied by this (1000 for a first-attempt stack becomes 10).
@@ -125,8 +124,9 @@ impl Environment for StackTask {
             .step(world_action)
             .map_err(|e| AgentError::Env(Box::new(e)))?;
         self.records.push(step.record);
-        // A stack ends the episode unless every attempt is used; the attempt limit truncates it.
-        let terminated = step.outcome == Outcome::Stacked && !self.use_all_attempts;
+        // A full tower ends the episode unless every attempt is used; the attempt limit
+        // truncates it.
+        let terminated = step.complete && !self.use_all_attempts;
         Ok(Transition {
             obs: scale_obs(self.noise.apply(step.obs), self.spec),
             reward: step.reward * REWARD_SCALE,

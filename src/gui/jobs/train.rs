@@ -164,6 +164,7 @@ fn copy_pose(
     mut live: ResMut<Live>,
     clock: Res<SimClock>,
     settings: Res<crate::sim::SimSettings>,
+    cycle: Res<crate::sim::AttemptCycle>,
     theme: Query<&Transform, With<Theme>>,
 ) {
     let watch = live.watch.load(Ordering::Relaxed);
@@ -171,7 +172,7 @@ fn copy_pose(
         || live
             .shown
             .is_none_or(|t| t.elapsed() >= Duration::from_millis(16));
-    if due && let Ok(pose) = theme.single() {
+    if due && let Some(Ok(pose)) = cycle.active_theme().map(|e| theme.get(e)) {
         let mut f = super::read(&live.feed);
         match &mut f.live {
             Some((_, p)) => *p = *pose,
