@@ -235,14 +235,19 @@ pub fn eval(args: EvalArgs) -> Result<()> {
     ds.write(&args.out)?;
     super::finish_recording(recorder)?;
     for o in &ds.objects {
-        let s = stackplay::sim::behaviour::RunSummary::of(&o.name, &o.records);
+        let s = stackplay::sim::behaviour::RunSummary::of(
+            &o.name,
+            &o.records,
+            scene.file.tower.objects,
+        );
         if !args.quiet {
             println!(
-                "{:<12} {} attempts, {} episodes, stacked {:.1}%",
+                "{:<12} {} attempts, {} episodes, stacked {:.1}%{}",
                 o.name,
                 s.attempts,
                 s.episodes,
-                100.0 * s.stacked_fraction
+                100.0 * s.stacked_fraction,
+                stackplay::sim::behaviour::towers_text(&s.towers)
             );
         }
     }

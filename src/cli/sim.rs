@@ -108,7 +108,7 @@ pub fn run(args: RunArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", out.display()))?;
     }
     super::finish_recording(recorder)?;
-    let summary = RunSummary::of(&theme.pred, &records);
+    let summary = RunSummary::of(&theme.pred, &records, scene.file.tower.objects);
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);
     } else {

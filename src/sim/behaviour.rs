@@ -31,9 +31,12 @@ pub struct TowerShare {
     pub fraction: f64,
 }
 
-/// Per height from 2 up to the highest in `records`, the share of episodes that reached a
-/// tower that high; empty when no tower grew past two.
-pub fn tower_shares(records: &[EpisodeRecord]) -> Vec<TowerShare> {
+/// Per height from 2 up to the world's `objects`, the share of episodes in `records` that
+/// reached a tower that high; empty for a world of two objects (`stacked_fraction` says it).
+pub fn tower_shares(records: &[EpisodeRecord], objects: u32) -> Vec<TowerShare> {
+    if objects <= 2 {
+        return Vec::new();
+    }
     let mut highest: Vec<u32> = Vec::new();
     for (i, r) in records.iter().enumerate() {
         let h = r.observation[0].max(1.0) as u32;
@@ -43,12 +46,8 @@ pub fn tower_shares(records: &[EpisodeRecord]) -> Vec<TowerShare> {
             _ => highest.push(h),
         }
     }
-    let top = highest.iter().copied().max().unwrap_or(0);
-    if top <= 2 {
-        return Vec::new();
-    }
-    let n = highest.len() as f64;
-    (2..=top)
+    let n = highest.len().max(1) as f64;
+    (2..=objects)
         .map(|height| TowerShare {
             height,
             fraction: highest.iter().filter(|m| **m >= height).count() as f64 / n,
@@ -81,8 +80,9 @@ pub fn episode_rewards(records: &[EpisodeRecord]) -> Vec<f64> {
 }
 
 impl RunSummary {
-    /// Summarises `records` (rows of whole episodes, in episode order) of `object`.
-    pub fn of(object: &str, records: &[EpisodeRecord]) -> Self {
+    /// Summarises `records` (rows of whole episodes, in episode order) of `object`, in a
+    /// world of `objects` objects (the scene's `tower.objects`).
+    pub fn of(object: &str, records: &[EpisodeRecord], objects: u32) -> Self {
         let mut episodes = 0usize;
         let mut stacked = 0usize;
         let mut first = 0usize;
@@ -122,7 +122,7 @@ impl RunSummary {
             } else {
                 total_reward / episodes as f64
             },
-            towers: tower_shares(records),
+            towers: tower_shares(records, objects),
         }
     }
 }
@@ -151,7 +151,7 @@ mod tests {
             row(2, -1.0, -1.0),
             row(2, 9.0, 8.0),
         ];
-        let s = RunSummary::of("x", &rows);
+        let s = RunSummary::of("x", &rows, 2);
         assert_eq!((s.episodes, s.attempts), (3, 5));
         assert!((s.stacked_fraction - 2.0 / 3.0).abs() < 1e-12);
         assert!((s.first_attempt_fraction - 1.0 / 3.0).abs() < 1e-12);
@@ -163,7 +163,7 @@ mod tests {
             row(1, 1000.0, 1000.0),
             row(1, 9.0, 1009.0),
         ];
-        let s = RunSummary::of("x", &kept);
+        let s = RunSummary::of("x", &kept, 2);
         assert_eq!((s.stacked_fraction, s.first_attempt_fraction), (0.5, 1.0));
         assert!(s.towers.is_empty(), "no tower past two objects");
     }
@@ -187,12 +187,13 @@ mod tests {
             at(3, 3.0),
             at(3, 4.0),
         ];
-        let shares = tower_shares(&rows);
+        let shares = tower_shares(&rows, 5);
         let got: Vec<(u32, f64)> = shares.iter().map(|t| (t.height, t.fraction)).collect();
-        assert_eq!(got, [(2, 0.75), (3, 0.5), (4, 0.25)]);
+        assert_eq!(got, [(2, 0.75), (3, 0.5), (4, 0.25), (5, 0.0)]);
+        assert!(tower_shares(&rows, 2).is_empty(), "two objects: no towers");
         assert_eq!(
             towers_text(&shares),
-            "; towers reached: 2 objects 75.0%, 3 objects 50.0%, 4 objects 25.0%"
+            "; towers reached: 2 objects 75.0%, 3 objects 50.0%, 4 objects 25.0%, 5 objects 0.0%"
         );
     }
 }

@@ -29,7 +29,7 @@ fn summary(scene: &Scene, name: &str) -> RunSummary {
         &Silent,
     )
     .expect("run");
-    let s = RunSummary::of(name, &rows);
+    let s = RunSummary::of(name, &rows, scene.file.tower.objects);
     eprintln!("{name}: {s:?}");
     s
 }

@@ -242,6 +242,6 @@ fn the_tower3_preset_learns_to_build_three_cube_towers() {
         .find(|t| t.height == 3)
         .expect("a tower of three");
     assert!(three.fraction >= 0.8, "{check:?}");
-    // Within a fifth of a width of each surface's centre (seed 0 reaches about 15 units).
-    assert!(check.mean_abs_action_error <= 20.0, "{check:?}");
+    // Near each surface's centre (seed 0 reaches about 1 unit, a hundredth of a width).
+    assert!(check.mean_abs_action_error <= 10.0, "{check:?}");
 }

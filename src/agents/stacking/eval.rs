@@ -28,7 +28,7 @@ pub fn check_records(
     object: &str,
     records: &[crate::dataset::record::EpisodeRecord],
 ) -> PolicyCheck {
-    let s = crate::sim::behaviour::RunSummary::of(object, records);
+    let s = crate::sim::behaviour::RunSummary::of(object, records, scene.file.tower.objects);
     let m = scene.file.action.optimum();
     let k = records.len().max(1) as f64;
     let err: f64 = records

@@ -131,7 +131,7 @@ pub fn ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs, out: &mut Vec<
     if let Some(p) = &feed.written {
         ui.label(format!("dataset written to {}", p.display()));
     }
-    table_ui(ui, &feed.objects);
+    table_ui(ui, &feed.objects, v.settings.scene.tower.objects);
     for o in &feed.objects {
         let frac = o.records.len() as f32 / feed.attempts.max(1) as f32;
         ui.add(egui::ProgressBar::new(frac).text(format!(
@@ -157,7 +157,8 @@ pub fn ui(ui: &mut egui::Ui, f: &mut Form, v: &View, jobs: &Jobs, out: &mut Vec<
     }
 }
 
-fn table_ui(ui: &mut egui::Ui, objects: &[crate::gui::jobs::eval::EvalObject]) {
+/// The evaluation's figures per object; in a tower scene with a column for the full tower.
+fn table_ui(ui: &mut egui::Ui, objects: &[crate::gui::jobs::eval::EvalObject], world: u32) {
     egui::Grid::new("eval-table").striped(true).show(ui, |ui| {
         for h in [
             "object",
@@ -168,14 +169,20 @@ fn table_ui(ui: &mut egui::Ui, objects: &[crate::gui::jobs::eval::EvalObject]) {
         ] {
             ui.strong(h);
         }
+        if world > 2 {
+            ui.strong(format!("tower of {world}"));
+        }
         ui.end_row();
         for o in objects {
-            let s = RunSummary::of(&o.name, &o.records);
+            let s = RunSummary::of(&o.name, &o.records, world);
             ui.label(&o.name);
             ui.label(s.episodes.to_string());
             ui.label(format!("{:.1}%", 100.0 * s.stacked_fraction));
             ui.label(format!("{:.1}%", 100.0 * s.first_attempt_fraction));
             ui.label(format!("{:.1}", s.mean_episode_reward));
+            if let Some(full) = s.towers.last() {
+                ui.label(format!("{:.1}%", 100.0 * full.fraction));
+            }
             ui.end_row();
         }
     });
