@@ -146,6 +146,7 @@ pub(super) fn start_attempt(
         ..default()
     };
     cycle.phase = Phase::Settling;
+    cycle.edited = true;
     released.write(Released {
         episode: cycle.episode,
         attempt: cycle.attempt + 1,

@@ -252,6 +252,9 @@ pub struct AttemptCycle {
     rng: ChaCha8Rng,
     episode_request: Option<(u32, u64)>,
     pending: Option<[f32; 2]>,
+    /// This step's cycle moved, made or removed bodies (an attempt's start, an episode's
+    /// spawn): rapier's sync systems have work (see [`bodies_edited`]).
+    edited: bool,
     flight: InFlight,
     /// The action-space bound n.
     bound: f32,
@@ -273,6 +276,7 @@ impl AttemptCycle {
             rng: ChaCha8Rng::seed_from_u64(0),
             episode_request: None,
             pending: None,
+            edited: true,
             flight: InFlight::default(),
             bound,
         }
@@ -336,6 +340,13 @@ impl AttemptCycle {
     /// The episode's cumulative reward so far.
     pub fn cum_reward(&self) -> f64 {
         self.cum_reward
+    }
+
+    /// Says that a system outside the cycle moved, made or removed bodies this step, so
+    /// that rapier's sync systems run even while an attempt settles (they are skipped
+    /// while it settles untouched).
+    pub fn touch_bodies(&mut self) {
+        self.edited = true;
     }
 
     /// Objects in the tower now (1: the destination alone).
@@ -418,6 +429,7 @@ impl Plugin for StackingPlugin {
                     .before(PhysicsSet::SyncBackend),
             )
             .configure_sets(SimStep, CycleSet::Observe.after(PhysicsSet::Writeback))
+            .configure_sets(SimStep, PhysicsSet::SyncBackend.run_if(bodies_edited))
             .add_systems(Startup, spawn_static_world)
             .add_systems(SimStep, spawn_episode.in_set(CycleSet::Spawn))
             .add_systems(SimStep, judge_attempt.in_set(CycleSet::Judge))
@@ -426,6 +438,17 @@ impl Plugin for StackingPlugin {
     }
 }
 
-fn tick_clock(mut clock: ResMut<SimClock>) {
+fn tick_clock(mut clock: ResMut<SimClock>, mut cycle: ResMut<AttemptCycle>) {
     clock.steps += 1;
+    cycle.edited = false;
+}
+
+/// Whether bevy_rapier's sync systems (transform propagation, new and removed bodies, the
+/// user's changes) run this step: not while an attempt settles untouched. Then only
+/// rapier's own writeback has changed the bodies' components, and the sync would compare
+/// them with what it wrote and find them equal: the same physics, a third less work per
+/// step (docs/performance.md). A system that moves bodies during a settle says so with
+/// [`AttemptCycle::touch_bodies`].
+fn bodies_edited(cycle: Res<AttemptCycle>) -> bool {
+    cycle.phase != Phase::Settling || cycle.edited
 }

@@ -162,6 +162,7 @@ pub(super) fn spawn_episode(
     cycle.active = cycle.pieces.first().copied();
     cycle.tower.clear();
     cycle.surface = Some(settings.base_surface());
+    cycle.edited = true;
     cycle.episode = episode;
     cycle.attempt = 0;
     cycle.cum_reward = 0.0;

@@ -24,40 +24,82 @@ fn windowless_app(scene: &Scene, theme: &str) -> App {
     app
 }
 
-#[test]
-fn plugin_runs_an_attempt_in_a_minimal_app() {
-    let scene =
-        Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))
-            .expect("scene");
-    let mut app = windowless_app(&scene, "cube");
+/// Starts episode `episode` (seeded `seed`) and submits `action`.
+fn episode_and_action(app: &mut App, (episode, seed): (u32, u64), action: [f32; 2]) {
     app.world_mut()
         .resource_mut::<AttemptCycle>()
-        .request_episode(0, 1);
+        .request_episode(episode, seed);
     app.update();
     assert_eq!(app.world().resource::<AttemptCycle>().phase(), Phase::Ready);
     app.world_mut()
         .resource_mut::<AttemptCycle>()
-        .submit_action([500.0, 500.0])
+        .submit_action(action)
         .expect("a valid action");
+}
+
+/// Updates `app` until the attempt in flight finishes (at most 200 updates).
+fn finished_attempt(app: &mut App) -> Option<stackplay::sim::AttemptResult> {
     let mut cursor = MessageCursor::<AttemptFinished>::default();
-    let mut result = None;
     for _ in 0..200 {
         app.update();
         let messages = app.world().resource::<Messages<AttemptFinished>>();
         if let Some(r) = cursor.read(messages).last() {
-            result = Some(r.0);
-            break;
+            return Some(r.0);
         }
     }
-    let r = result.expect("the attempt finishes within the settle limit");
+    None
+}
+
+/// Where the (one) theme is.
+fn theme_at(app: &mut App) -> Vec3 {
+    let mut q = app.world_mut().query_filtered::<&Transform, With<Theme>>();
+    q.single(app.world()).expect("one theme").translation
+}
+
+#[test]
+fn plugin_runs_an_attempt_in_a_minimal_app() {
+    let mut app = windowless_app(&paper(), "cube");
+    episode_and_action(&mut app, (0, 1), [500.0, 500.0]);
+    let r = finished_attempt(&mut app).expect("the attempt finishes within the settle limit");
     assert_eq!(r.outcome, Outcome::Stacked);
     assert_eq!(r.record.reward, 1000.0);
     assert_eq!(r.record.observation[0], 2.0);
     // The cube rests on the 0.1 m destination: its centre is 0.15 m up.
-    let mut q = app.world_mut().query_filtered::<&Transform, With<Theme>>();
-    let y = q.single(app.world()).expect("one theme").translation.y;
+    let y = theme_at(&mut app).y;
     assert!((y - 0.15).abs() < 0.005, "theme centre at {y}");
     assert!(r.done);
+}
+
+#[test]
+fn a_body_moved_mid_settle_with_touch_bodies_moves_in_the_physics_too() {
+    // Rapier's sync is skipped while an attempt settles untouched; a system that moves a
+    // body then says so, and the physics takes the new place (the moved cube falls to
+    // the ground 1 m away, where it would otherwise have been put back on the stack).
+    let mut app = windowless_app(&paper(), "cube");
+    episode_and_action(&mut app, (0, 1), [500.0, 500.0]);
+    for _ in 0..3 {
+        app.update();
+    }
+    assert_eq!(
+        app.world().resource::<AttemptCycle>().phase(),
+        Phase::Settling
+    );
+    let mut q = app
+        .world_mut()
+        .query_filtered::<&mut Transform, With<Theme>>();
+    q.single_mut(app.world_mut())
+        .expect("one theme")
+        .translation = Vec3::new(1.0, 0.3, 0.0);
+    app.world_mut()
+        .resource_mut::<AttemptCycle>()
+        .touch_bodies();
+    let r = finished_attempt(&mut app).expect("the attempt finishes");
+    assert_eq!(r.outcome, Outcome::Fell, "{r:?}");
+    let at = theme_at(&mut app);
+    assert!(
+        (at.x - 1.0).abs() < 0.01 && (at.y - 0.05).abs() < 0.005,
+        "the cube at {at}"
+    );
 }
 
 fn paper() -> Scene {
