@@ -54,7 +54,11 @@ fn apply(world: &mut World, command: UiCommand) {
         UiCommand::World(c) => apply_world(world, c),
         UiCommand::Window(c) => apply_window(world, c),
         UiCommand::Job(c) => apply_job(world, c),
-        UiCommand::Script(ScriptCommand::WaitFrames(_) | ScriptCommand::WaitJob) => {}
+        UiCommand::Script(
+            ScriptCommand::WaitFrames(_)
+            | ScriptCommand::WaitJob
+            | ScriptCommand::WaitTrainSteps(_),
+        ) => {}
         // The stats file is written once, as the app exits (`finish_on_exit`).
         UiCommand::Script(ScriptCommand::Quit) => {
             world.write_message(AppExit::Success);

@@ -108,6 +108,8 @@ pub enum ScriptCommand {
     WaitFrames(u32),
     /// Wait until the running job has ended.
     WaitJob,
+    /// Wait until the running training has taken this many steps (or no training runs).
+    WaitTrainSteps(u64),
     /// Close the workbench.
     Quit,
 }
@@ -281,6 +283,7 @@ enum ScriptLine {
     Record(Option<PathBuf>),
     WaitFrames(u32),
     WaitJob,
+    WaitTrainSteps(u64),
     Quit,
 }
 
@@ -320,6 +323,7 @@ impl From<ScriptLine> for UiCommand {
             L::Record(p) => Job(JobCommand::Record(p)),
             L::WaitFrames(n) => Script(ScriptCommand::WaitFrames(n)),
             L::WaitJob => Script(ScriptCommand::WaitJob),
+            L::WaitTrainSteps(n) => Script(ScriptCommand::WaitTrainSteps(n)),
             L::Quit => Script(ScriptCommand::Quit),
         }
     }

@@ -169,6 +169,12 @@ enum Wait {
     File(PathBuf, Option<std::time::SystemTime>),
     /// The running job has ended.
     Job,
+    /// The running training has taken `steps` steps, or (after a frame for the job to
+    /// start) no training runs.
+    TrainSteps {
+        steps: u64,
+        frames: u32,
+    },
 }
 
 /// The script's commands, each started when the one before has finished.
@@ -240,6 +246,11 @@ fn run_script(
             }
             Wait::File(p, before) => modified(p).is_some_and(|t| Some(t) != *before),
             Wait::Job => jobs.running().is_none(),
+            Wait::TrainSteps { steps, frames } => {
+                *frames += 1;
+                let training = jobs.running() == Some(jobs::JobKind::Train);
+                (*frames > 2 && !training) || jobs::read(&jobs.train).steps_done >= *steps
+            }
         };
         if !done {
             return;
@@ -268,6 +279,10 @@ fn run_script(
         UiCommand::Window(WindowCommand::Screenshot(p)) => Wait::File(p.clone(), modified(p)),
         UiCommand::Script(ScriptCommand::WaitFrames(n)) => Wait::Frames((*n).max(1)),
         UiCommand::Script(ScriptCommand::WaitJob) | UiCommand::Job(JobCommand::Stop) => Wait::Job,
+        UiCommand::Script(ScriptCommand::WaitTrainSteps(n)) => Wait::TrainSteps {
+            steps: *n,
+            frames: 0,
+        },
         _ => Wait::Frames(1),
     });
     out.write(next);

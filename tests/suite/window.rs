@@ -552,7 +552,7 @@ fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
             WaitFrames(10),
             StopJob,
             Train(preset: "accurate", steps: 100000, seed: 0, out: "checkpoint"),
-            WaitFrames(30),
+            WaitTrainSteps(50),
             StopJob,
             Quit,
         ]"#
