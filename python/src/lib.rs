@@ -245,12 +245,7 @@ impl Env {
 #[pyclass(unsendable, module = "stackplay._core")]
 struct VecEnv {
     env: VecStackEnv,
-    n: f32,
-    spec: ObservationSpec,
-    use_all: bool,
-    seed: u64,
-    /// The episode each world plays.
-    episodes: Vec<u64>,
+    book: WorldBook,
 }
 
 #[pymethods]
@@ -264,11 +259,7 @@ impl VecEnv {
         let (scene, theme) = scene_and_theme(&scene, object)?;
         Ok(Self {
             env: VecStackEnv::new(&scene, &theme, num_envs),
-            n: scene.file.action.n,
-            spec: scene.file.observation,
-            use_all: scene.file.use_all_attempts,
-            seed: 0,
-            episodes: vec![0; num_envs],
+            book: WorldBook::new(&scene, num_envs),
         })
     }
 
@@ -276,12 +267,14 @@ impl VecEnv {
     /// given, 0 at first); the observations one flat row after another.
     #[pyo3(signature = (seed=None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<Vec<f32>> {
-        self.seed = seed.unwrap_or(self.seed);
-        self.episodes.fill(0);
-        let seeds = self.seeds(0);
+        self.book.restart(seed);
+        let seeds = self.book.seeds(0);
         let worlds = OnThisThread(&mut self.env);
         let obs = py.detach(move || worlds.get().reset(&seeds)).map_err(err)?;
-        Ok(obs.into_iter().flat_map(|o| self.spec.keep(o)).collect())
+        Ok(obs
+            .into_iter()
+            .flat_map(|o| self.book.spec.keep(o))
+            .collect())
     }
 
     /// One attempt in every world: world i with `actions[i]` in [-1, 1]^2. A world whose
@@ -293,15 +286,15 @@ impl VecEnv {
         py: Python<'py>,
         actions: Vec<Vec<f64>>,
     ) -> PyResult<VecStepColumns<'py>> {
-        if actions.len() != self.episodes.len() {
+        if actions.len() != self.book.worlds() {
             return Err(PyValueError::new_err(format!(
                 "{} actions for {} worlds",
                 actions.len(),
-                self.episodes.len()
+                self.book.worlds()
             )));
         }
-        let world = world_actions(&actions, self.n)?;
-        let next_seeds = self.seeds(1);
+        let world = world_actions(&actions, self.book.n)?;
+        let next_seeds = self.book.seeds(1);
         let worlds = OnThisThread(&mut self.env);
         let steps = py.detach(move || worlds.get().step_autoreset(&world, &next_seeds));
         // every world's episode count follows its world before a failure is raised, so
@@ -316,18 +309,7 @@ impl VecEnv {
                     continue;
                 }
             };
-            let (obs, reward, term, trunc, info) = step_tuple(py, &s, (self.spec, self.use_all))?;
-            push_row(
-                &mut cols.0,
-                &mut self.episodes[i],
-                self.spec,
-                (obs, next),
-                &info,
-            )?;
-            cols.1.push(reward);
-            cols.2.push(term);
-            cols.3.push(trunc);
-            cols.4.push(info);
+            self.book.push_step(py, &mut cols, i, (&s, next))?;
         }
         match failed {
             Some(e) => Err(err(e)),
@@ -336,41 +318,74 @@ impl VecEnv {
     }
 }
 
-impl VecEnv {
+/// What a vector env keeps beside its worlds: the scene's action range and observation,
+/// whether it uses every attempt, the seed, and the episode each world plays. World i's
+/// episode k is seeded `episode_seed(seed, k * n + i)`.
+struct WorldBook {
+    n: f32,
+    spec: ObservationSpec,
+    use_all: bool,
+    seed: u64,
+    episodes: Vec<u64>,
+}
+
+impl WorldBook {
+    fn new(scene: &Scene, worlds: usize) -> Self {
+        Self {
+            n: scene.file.action.n,
+            spec: scene.file.observation,
+            use_all: scene.file.use_all_attempts,
+            seed: 0,
+            episodes: vec![0; worlds],
+        }
+    }
+
+    fn worlds(&self) -> usize {
+        self.episodes.len()
+    }
+
+    /// Every world back at episode 0, seeded from `seed` (without one, the last given).
+    fn restart(&mut self, seed: Option<u64>) {
+        self.seed = seed.unwrap_or(self.seed);
+        self.episodes.fill(0);
+    }
+
+    /// The seed of the episode `ahead` of the one world `world` plays.
+    fn seed_of(&self, world: usize, ahead: u64) -> u64 {
+        let n = self.episodes.len() as u64;
+        episode_seed(self.seed, (self.episodes[world] + ahead) * n + world as u64)
+    }
+
     /// Each world's seed for the episode `ahead` of the one it plays.
     fn seeds(&self, ahead: u64) -> Vec<u64> {
-        (0..self.episodes.len())
-            .map(|i| world_seed(self.seed, &self.episodes, i, ahead))
-            .collect()
+        (0..self.worlds()).map(|i| self.seed_of(i, ahead)).collect()
     }
-}
 
-/// The seed of the episode `ahead` of the one world `world` plays, in a vector env seeded
-/// `seed` whose worlds play `episodes`: world i's episode k is `episode_seed(seed, k * n + i)`.
-fn world_seed(seed: u64, episodes: &[u64], world: usize, ahead: u64) -> u64 {
-    let n = episodes.len() as u64;
-    episode_seed(seed, (episodes[world] + ahead) * n + world as u64)
-}
-
-/// A world's row of a vector step's observations: the step's, or where the step ended the
-/// episode, the next one's first; the step's is then `final_observation` in `info`, and the
-/// world's episode count moves on.
-fn push_row(
-    rows: &mut Vec<f32>,
-    episode: &mut u64,
-    spec: ObservationSpec,
-    (obs, next): (Vec<f32>, Option<[f32; 3]>),
-    info: &Bound<'_, PyDict>,
-) -> PyResult<()> {
-    match next {
-        Some(first) => {
-            info.set_item("final_observation", obs)?;
-            rows.extend(spec.keep(first));
-            *episode += 1;
+    /// World `world`'s step as a row of the columns: its observation, or where the step
+    /// ended the episode, the next one's first (`next`; the step's is then
+    /// `final_observation` in `info`, and the world's episode count moves on).
+    fn push_step<'py>(
+        &mut self,
+        py: Python<'py>,
+        cols: &mut VecStepColumns<'py>,
+        world: usize,
+        (s, next): (&Step, Option<[f32; 3]>),
+    ) -> PyResult<()> {
+        let (obs, reward, term, trunc, info) = step_tuple(py, s, (self.spec, self.use_all))?;
+        match next {
+            Some(first) => {
+                info.set_item("final_observation", obs)?;
+                cols.0.extend(self.spec.keep(first));
+                self.episodes[world] += 1;
+            }
+            None => cols.0.extend(obs),
         }
-        None => rows.extend(obs),
+        cols.1.push(reward);
+        cols.2.push(term);
+        cols.3.push(trunc);
+        cols.4.push(info);
+        Ok(())
     }
-    Ok(())
 }
 
 /// What `AsyncEnv.recv` hands back: the worlds' numbers, then the columns of a vector step.
@@ -386,11 +401,7 @@ struct AsyncEnv {
     /// failed (its error was raised; these come back first at the next `recv`).
     pending: Vec<(usize, Ready)>,
     batch: usize,
-    n: f32,
-    spec: ObservationSpec,
-    use_all: bool,
-    seed: u64,
-    episodes: Vec<u64>,
+    book: WorldBook,
 }
 
 #[pymethods]
@@ -413,11 +424,7 @@ impl AsyncEnv {
             env: AsyncStackEnv::new(&scene, &theme, num_envs),
             pending: Vec::new(),
             batch: batch_size,
-            n: scene.file.action.n,
-            spec: scene.file.observation,
-            use_all: scene.file.use_all_attempts,
-            seed: 0,
-            episodes: vec![0; num_envs],
+            book: WorldBook::new(&scene, num_envs),
         })
     }
 
@@ -431,10 +438,8 @@ impl AsyncEnv {
             py.detach(move || env.recv(working)).map_err(err)?;
         }
         self.pending.clear();
-        self.seed = seed.unwrap_or(self.seed);
-        self.episodes.fill(0);
-        for i in 0..self.episodes.len() {
-            let s = self.seed_of(i, 0);
+        self.book.restart(seed);
+        for (i, s) in self.book.seeds(0).into_iter().enumerate() {
             self.env.send_reset(i, s).map_err(err)?;
         }
         Ok(())
@@ -450,8 +455,8 @@ impl AsyncEnv {
                 env_ids.len()
             )));
         }
-        let world = world_actions(&actions, self.n)?;
-        let k = self.episodes.len();
+        let world = world_actions(&actions, self.book.n)?;
+        let k = self.book.worlds();
         if let Some(&i) = env_ids.iter().find(|&&i| i >= k) {
             return Err(err(EnvError::NoSuchWorld(i, k)));
         }
@@ -467,7 +472,7 @@ impl AsyncEnv {
             )));
         }
         for (a, &i) in world.into_iter().zip(&env_ids) {
-            let next = self.seed_of(i, 1);
+            let next = self.book.seed_of(i, 1);
             self.env.send_step(i, a, next).map_err(err)?;
         }
         Ok(())
@@ -503,24 +508,19 @@ impl AsyncEnv {
         let mut cols: VecStepColumns<'py> = Default::default();
         for (i, r) in ready {
             ids.push(i);
-            let step = match r {
+            match r {
                 Ready::Reset(obs) => {
-                    cols.0.extend(self.spec.keep(obs));
-                    (0.0, false, false, PyDict::new(py))
+                    cols.0.extend(self.book.spec.keep(obs));
+                    cols.1.push(0.0);
+                    cols.2.push(false);
+                    cols.3.push(false);
+                    cols.4.push(PyDict::new(py));
                 }
                 Ready::Step(r) => {
                     let (s, next) = (*r).map_err(err)?; // none fails: checked above
-                    let (obs, reward, term, trunc, info) =
-                        step_tuple(py, &s, (self.spec, self.use_all))?;
-                    let ep = &mut self.episodes[i];
-                    push_row(&mut cols.0, ep, self.spec, (obs, next), &info)?;
-                    (reward, term, trunc, info)
+                    self.book.push_step(py, &mut cols, i, (&s, next))?;
                 }
-            };
-            cols.1.push(step.0);
-            cols.2.push(step.1);
-            cols.3.push(step.2);
-            cols.4.push(step.3);
+            }
         }
         Ok((ids, cols))
     }
@@ -529,12 +529,6 @@ impl AsyncEnv {
     #[getter]
     fn batch_size(&self) -> usize {
         self.batch
-    }
-}
-
-impl AsyncEnv {
-    fn seed_of(&self, world: usize, ahead: u64) -> u64 {
-        world_seed(self.seed, &self.episodes, world, ahead)
     }
 }
 
