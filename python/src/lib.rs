@@ -456,25 +456,11 @@ impl AsyncEnv {
             )));
         }
         let world = world_actions(&actions, self.book.n)?;
-        let k = self.book.worlds();
-        if let Some(&i) = env_ids.iter().find(|&&i| i >= k) {
-            return Err(err(EnvError::NoSuchWorld(i, k)));
-        }
-        if let Some(&i) = env_ids.iter().find(|&&i| self.env.is_working(i)) {
-            return Err(err(EnvError::WorldBusy(i)));
-        }
-        let mut sorted = env_ids.clone();
-        sorted.sort_unstable();
-        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-            return Err(PyValueError::new_err(format!(
-                "world {} is sent two actions at once",
-                w[0]
-            )));
-        }
-        for (a, &i) in world.into_iter().zip(&env_ids) {
-            let next = self.book.seed_of(i, 1);
-            self.env.send_step(i, a, next).map_err(err)?;
-        }
+        let steps: Vec<(usize, [f32; 2])> = env_ids.into_iter().zip(world).collect();
+        let book = &self.book;
+        self.env
+            .send_steps(&steps, |i| book.seed_of(i, 1))
+            .map_err(err)?;
         Ok(())
     }
 

@@ -32,6 +32,8 @@ pub enum EnvError {
     NoSuchWorld(usize, usize),
     #[error("world {0} has not handed back its last step yet: receive it first")]
     WorldBusy(usize),
+    #[error("world {0} is sent two actions at once")]
+    WorldTwice(usize),
     #[error("waiting for {0} worlds, but {1} are working")]
     NothingToReceive(usize, usize),
     #[error("the physics did not settle within {0} updates")]

@@ -349,6 +349,26 @@ impl AsyncStackEnv {
         self.send(world, Command::StepReset(action, next_seed))
     }
 
+    /// Steps each world of `steps` (world, action) as [`AsyncStackEnv::send_step`] does,
+    /// its next episode seeded `next_seed(world)`, after checking them all: none is sent
+    /// where one is not there, is busy or dead, or is named twice.
+    pub fn send_steps(
+        &mut self,
+        steps: &[(usize, [f32; 2])],
+        next_seed: impl Fn(usize) -> u64,
+    ) -> Result<(), EnvError> {
+        for (k, &(world, _)) in steps.iter().enumerate() {
+            self.check_free(world)?;
+            if steps[..k].iter().any(|&(w, _)| w == world) {
+                return Err(EnvError::WorldTwice(world));
+            }
+        }
+        for &(world, action) in steps {
+            self.send(world, Command::StepReset(action, next_seed(world)))?;
+        }
+        Ok(())
+    }
+
     /// Waits until `m` worlds (at least 1, at most those working) are ready and hands them
     /// back with their numbers, in the order they finished.
     pub fn recv(&mut self, m: usize) -> Result<Vec<(usize, Ready)>, EnvError> {
@@ -386,16 +406,18 @@ impl AsyncStackEnv {
         }
     }
 
-    fn send(&mut self, world: usize, cmd: Command) -> Result<(), EnvError> {
-        let k = self.len();
+    /// Whether world `world` can take a command: it exists, is not busy and has not died.
+    fn check_free(&self, world: usize) -> Result<(), EnvError> {
         match self.busy.get(world) {
-            None => return Err(EnvError::NoSuchWorld(world, k)),
-            Some(true) => return Err(EnvError::WorldBusy(world)),
-            Some(false) => {}
+            None => Err(EnvError::NoSuchWorld(world, self.len())),
+            Some(true) => Err(EnvError::WorldBusy(world)),
+            Some(false) if self.dead[world] => Err(EnvError::WorkerGone),
+            Some(false) => Ok(()),
         }
-        if self.dead[world] {
-            return Err(EnvError::WorkerGone);
-        }
+    }
+
+    fn send(&mut self, world: usize, cmd: Command) -> Result<(), EnvError> {
+        self.check_free(world)?;
         self.commands[world]
             .send(cmd)
             .map_err(|_| EnvError::WorkerGone)?;
