@@ -129,21 +129,15 @@ type VecStepColumns<'py> = (
     Vec<Bound<'py, PyDict>>,
 );
 
-fn step_tuple<'py>(
-    py: Python<'py>,
-    s: &Step,
-    (spec, use_all): (ObservationSpec, bool),
-) -> PyResult<StepTuple<'py>> {
-    // with use_all_attempts an episode runs to its limit, stacked or not: a truncation
-    let terminated = s.complete && !use_all;
+fn step_tuple<'py>(py: Python<'py>, s: &Step, spec: ObservationSpec) -> PyResult<StepTuple<'py>> {
     let info = PyDict::new(py);
     info.set_item("record", record_dict(py, &s.record)?)?;
     info.set_item("outcome", outcome_name(s.outcome))?;
     Ok((
         spec.keep(s.obs),
         f64::from(s.reward),
-        terminated,
-        s.done && !terminated,
+        s.terminated,
+        s.done && !s.terminated,
         info,
     ))
 }
@@ -197,8 +191,7 @@ impl Env {
     fn step<'py>(&mut self, py: Python<'py>, action: Vec<f64>) -> PyResult<StepTuple<'py>> {
         let a = world_action(&action, self.env.action_bound())?;
         let s = self.env.step(a).map_err(err)?;
-        let f = &self.scene.file;
-        step_tuple(py, &s, (f.observation, f.use_all_attempts))
+        step_tuple(py, &s, self.scene.file.observation)
     }
 
     /// The number of observed components.
@@ -319,12 +312,11 @@ impl VecEnv {
 }
 
 /// What a vector env keeps beside its worlds: the scene's action range and observation,
-/// whether it uses every attempt, the seed, and the episode each world plays. World i's
+/// the seed, and the episode each world plays. World i's
 /// episode k is seeded `episode_seed(seed, k * n + i)`.
 struct WorldBook {
     n: f32,
     spec: ObservationSpec,
-    use_all: bool,
     seed: u64,
     episodes: Vec<u64>,
 }
@@ -334,7 +326,6 @@ impl WorldBook {
         Self {
             n: scene.file.action.n,
             spec: scene.file.observation,
-            use_all: scene.file.use_all_attempts,
             seed: 0,
             episodes: vec![0; worlds],
         }
@@ -371,7 +362,7 @@ impl WorldBook {
         world: usize,
         (s, next): (&Step, Option<[f32; 3]>),
     ) -> PyResult<()> {
-        let (obs, reward, term, trunc, info) = step_tuple(py, s, (self.spec, self.use_all))?;
+        let (obs, reward, term, trunc, info) = step_tuple(py, s, self.spec)?;
         match next {
             Some(first) => {
                 info.set_item("final_observation", obs)?;

@@ -343,7 +343,8 @@ pub(super) fn judge_attempt(
     cycle.tower = tower;
     let (active, next) = next_attempt(s, &cycle, &pieces);
     (cycle.active, cycle.surface) = (active, Some(next));
-    let done = (after == objects && !s.scene.use_all_attempts) || attempt >= max_attempts;
+    let terminated = after == objects && !s.scene.use_all_attempts;
+    let done = terminated || attempt >= max_attempts;
     cycle.phase = if done {
         Phase::EpisodeOver
     } else {
@@ -356,7 +357,6 @@ pub(super) fn judge_attempt(
         done,
         steps: flight.steps,
         attempt,
-        height_before: before,
-        height_after: after,
+        terminated,
     }));
 }

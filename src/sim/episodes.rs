@@ -101,15 +101,15 @@ impl std::fmt::Debug for EnvHooks {
 }
 
 /// What one step returns: the observation after it, its reward, whether the episode ended
-/// and whether it ended complete, and the full record row.
+/// and whether with its task done, and the full record row.
 #[derive(Debug, Clone, Copy)]
 pub struct Step {
     pub obs: [f32; 3],
     pub reward: f32,
     pub done: bool,
-    /// The episode ended with every object of the world in one tower (with two objects: the
-    /// theme stacked); a learner's terminal state unless the scene uses all its attempts.
-    pub complete: bool,
+    /// The episode ended with its task done ([`AttemptResult::terminated`]): gymnasium's
+    /// `terminated`; an end that is not is the attempt limit's (`truncated`).
+    pub terminated: bool,
     pub outcome: Outcome,
     pub record: EpisodeRecord,
 }
@@ -217,23 +217,16 @@ impl StackEnv {
                 obs,
                 done,
                 steps,
-                height_after,
+                terminated,
                 ..
             }) = self.take_finished()
             {
                 self.physics_steps += u64::from(steps);
-                let objects = self
-                    .app
-                    .world()
-                    .resource::<SimSettings>()
-                    .scene
-                    .tower
-                    .objects;
                 return Ok(Step {
                     obs,
                     reward: record.reward as f32,
                     done,
-                    complete: done && height_after == objects,
+                    terminated,
                     outcome,
                     record,
                 });

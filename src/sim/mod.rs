@@ -226,10 +226,10 @@ pub struct AttemptResult {
     pub steps: u32,
     /// 1-based attempt in its episode.
     pub attempt: u32,
-    /// Objects in the tower before and after the attempt (1: the destination alone); the
-    /// record's `obs_height` is the after.
-    pub height_before: u32,
-    pub height_after: u32,
+    /// The episode ended with its task done: every object of the world in one tower (with
+    /// two objects, the theme stacked), in a scene that does not use every attempt. A
+    /// learner's terminal state; any other end is the attempt limit's.
+    pub terminated: bool,
 }
 
 /// The attempt state machine, driven by whoever supplies actions (an agent, a person, a test).

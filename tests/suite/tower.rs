@@ -101,7 +101,7 @@ fn each_attempt_aims_from_the_towers_top() {
     assert_eq!(second.obs[0], 3.0);
     assert!(second.done, "a full tower ends the episode");
     assert!(
-        !first.complete && second.complete,
+        !first.terminated && second.terminated,
         "only the full tower completes it"
     );
     for step in [&first, &second] {

@@ -47,8 +47,6 @@ pub struct StackTask {
     records: Vec<EpisodeRecord>,
     noise: ObservationNoise,
     spec: ObservationSpec,
-    /// A stack does not end the episode (`use_all_attempts`).
-    use_all_attempts: bool,
 }
 
 /// Gaussian noise on each observation component a learned policy sees, from a seeded RNG.
@@ -91,7 +89,6 @@ impl StackTask {
             records: Vec::new(),
             noise: ObservationNoise::new(scene.file.noise.observation_sd, 0),
             spec: scene.file.observation,
-            use_all_attempts: scene.file.use_all_attempts,
         }
     }
 
@@ -124,14 +121,11 @@ impl Environment for StackTask {
             .step(world_action)
             .map_err(|e| AgentError::Env(Box::new(e)))?;
         self.records.push(step.record);
-        // A full tower ends the episode unless every attempt is used; the attempt limit
-        // truncates it.
-        let terminated = step.complete && !self.use_all_attempts;
         Ok(Transition {
             obs: scale_obs(self.noise.apply(step.obs), self.spec),
             reward: step.reward * REWARD_SCALE,
-            terminated,
-            truncated: step.done && !terminated,
+            terminated: step.terminated,
+            truncated: step.done && !step.terminated,
         })
     }
 }
