@@ -57,17 +57,17 @@ pub(super) fn misfire_position(s: &SimSettings, intended: Vec3, rot: Quat) -> Ve
     Vec3::new(x, -lo.y + s.scene.place_gap, z)
 }
 
-/// After a misfire (`noise.voxsim_drag`): `action` moved `widths` destination widths
-/// toward `lies_at` (where the missed theme lies), along the axis it lies further off on,
-/// but never past it.
+/// After a misfire (`noise.voxsim_drag`): `action` on `surface` moved `widths` destination
+/// widths toward `lies_at` (where the missed theme lies), along the axis it lies further
+/// off on, but never past it.
 pub(super) fn dragged_action(
     s: &SimSettings,
-    action: [f32; 2],
+    (action, surface): ([f32; 2], &Surface),
     lies_at: Vec3,
     widths: f32,
 ) -> [f32; 2] {
     let act = &s.scene.action;
-    let aim = s.target_of(action, &s.base_surface());
+    let aim = s.target_of(action, surface);
     let delta = [lies_at.x - aim.x, lies_at.z - aim.z];
     let axis = usize::from(delta[1].abs() > delta[0].abs());
     let shift = (widths * s.dest_width()).min(delta[axis].abs()) * delta[axis].signum();
@@ -108,15 +108,15 @@ pub(super) fn start_attempt(
     } else {
         action
     };
+    let surface = cycle.surface(s);
     let [drag_lo, drag_hi] = noise.voxsim_drag;
     let placed = if cycle.flight.misfire && drag_hi > 0.0 {
         let widths = drag_lo + (drag_hi - drag_lo) * cycle.rng.random::<f32>();
-        dragged_action(s, placed, transform.translation, widths)
+        dragged_action(s, (placed, &surface), transform.translation, widths)
     } else {
         placed
     };
     let misfire = noise.voxsim_misfire > 0.0 && cycle.rng.random::<f32>() < noise.voxsim_misfire;
-    let surface = cycle.surface(s);
     let (intended, target) = placement(s, placed, rot, &surface);
     let angle = cycle.rng.random_range(0.0..std::f32::consts::TAU);
     let jitter = if misfire {
@@ -328,7 +328,7 @@ pub(super) fn judge_attempt(
     let attempt = cycle.attempt;
     let max_attempts = s.scene.attempts_per_episode;
     let objects = s.scene.tower.objects;
-    let (before, after) = (cycle.height, 1 + tower.len() as u32);
+    let (before, after) = (cycle.height(), 1 + tower.len() as u32);
     let r = s.scene.reward.reward(crate::scene::StackChange {
         before,
         after,
@@ -337,7 +337,6 @@ pub(super) fn judge_attempt(
         max_attempts,
         touched: flight.touched_dest,
     });
-    cycle.height = after;
     cycle.cum_reward += r;
     let (record, obs) = attempt_record(s, &cycle, transform, after, &surface, r);
     cycle.tower = tower;
@@ -359,4 +358,28 @@ pub(super) fn judge_attempt(
         attempt,
         terminated,
     }));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_drag_is_measured_from_the_attempts_own_surface() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let scene = Scene::load(&root.join("scenes/tower3.ron")).expect("scene");
+        let s = SimSettings::new(&scene, scene.theme("cube").expect("cube"));
+        let w = s.dest_width();
+        // The tower's top cube lies 0.2 widths along x; the missed theme 0.3 widths past
+        // that cube's centre, where the centred action aims: a drag of 0.5 widths stops
+        // at the theme, 30 units on (from the destination's centre it would go 50).
+        let top = Surface {
+            origin: Vec2::new(0.2 * w, 0.0),
+            ..s.base_surface()
+        };
+        let lies_at = Vec3::new(0.5 * w, 0.0, 0.0);
+        let dragged = dragged_action(&s, ([500.0, 500.0], &top), lies_at, 0.5);
+        assert!((dragged[0] - 530.0).abs() < 1e-3, "{dragged:?}");
+        assert_eq!(dragged[1], 500.0);
+    }
 }

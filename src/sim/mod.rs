@@ -239,8 +239,6 @@ pub struct AttemptCycle {
     episode: u32,
     attempt: u32,
     cum_reward: f64,
-    /// Objects in the stack now (1: the destination alone).
-    height: u32,
     /// The episode's theme objects, in the order they are taken.
     pieces: Vec<Entity>,
     /// The theme object of the next (or current) attempt.
@@ -268,7 +266,6 @@ impl AttemptCycle {
             episode: 0,
             attempt: 0,
             cum_reward: 0.0,
-            height: 1,
             pieces: Vec::new(),
             active: None,
             tower: Vec::new(),
@@ -351,7 +348,7 @@ impl AttemptCycle {
 
     /// Objects in the tower now (1: the destination alone).
     pub fn height(&self) -> u32 {
-        self.height
+        1 + self.tower.len() as u32
     }
 
     /// The theme object the next (or current) attempt moves; none before an episode.

@@ -166,7 +166,6 @@ pub(super) fn spawn_episode(
     cycle.episode = episode;
     cycle.attempt = 0;
     cycle.cum_reward = 0.0;
-    cycle.height = 1;
     cycle.flight = InFlight::default();
     cycle.phase = Phase::Ready;
     started.write(EpisodeStarted {
