@@ -17,9 +17,9 @@ pub struct RunSummary {
     /// Episodes stacked on their first attempt.
     pub first_attempt_fraction: f64,
     pub mean_episode_reward: f64,
-    /// In a tower scene (some attempt left more than two objects standing), for each
-    /// height from 2 up, the share of episodes that reached it at some attempt; empty
-    /// otherwise (and then not in the JSON).
+    /// In a tower scene (more than two objects), for each height from 2 up to its objects,
+    /// the share of episodes that reached it at some attempt; empty otherwise (and then not
+    /// in the JSON).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub towers: Vec<TowerShare>,
 }
@@ -37,15 +37,15 @@ pub fn tower_shares(records: &[EpisodeRecord], objects: u32) -> Vec<TowerShare> 
     if objects <= 2 {
         return Vec::new();
     }
-    let mut highest: Vec<u32> = Vec::new();
-    for (i, r) in records.iter().enumerate() {
-        let h = r.observation[0].max(1.0) as u32;
-        let new_episode = i == 0 || records[i - 1].episode != r.episode;
-        match highest.last_mut() {
-            Some(m) if !new_episode => *m = (*m).max(h),
-            _ => highest.push(h),
-        }
-    }
+    let highest: Vec<u32> = records
+        .chunk_by(|a, b| a.episode == b.episode)
+        .map(|e| {
+            e.iter()
+                .map(|r| r.observation[0].max(1.0) as u32)
+                .max()
+                .unwrap_or(1)
+        })
+        .collect();
     let n = highest.len().max(1) as f64;
     (2..=objects)
         .map(|height| TowerShare {
