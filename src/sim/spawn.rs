@@ -59,11 +59,13 @@ fn hull(points: &[[f32; 3]]) -> (Vec3, Collider) {
     ((lo + hi) / 2.0, Collider::cuboid(h.x, h.y, h.z))
 }
 
+/// An object's collider with its material.
 pub(super) fn material_bundle(
     def: &ObjectDef,
+    collider: Collider,
 ) -> (Collider, Friction, Restitution, ColliderMassProperties) {
     (
-        collider(&def.shape),
+        collider,
         Friction::coefficient(def.material.friction),
         Restitution::coefficient(def.material.restitution),
         ColliderMassProperties::Density(def.material.density),
@@ -91,7 +93,7 @@ pub(super) fn spawn_static_world(mut commands: Commands, settings: Res<SimSettin
         Destination,
         Name::new(settings.destination.pred.clone()),
         RigidBody::Fixed,
-        material_bundle(&settings.destination),
+        material_bundle(&settings.destination, collider(&settings.destination.shape)),
         Transform::from_xyz(0.0, -lo.y, 0.0),
     ));
 }
@@ -126,7 +128,17 @@ pub(super) fn spawn_episode(
     settings: Res<SimSettings>,
     themes: Query<Entity, With<Theme>>,
     mut started: MessageWriter<EpisodeStarted>,
+    mut theme_collider: Local<Option<Collider>>,
 ) {
+    // The theme's collider is built once per theme, not per piece and episode: a hull or
+    // a mesh's parts cost more to build than a short episode to play. Checked before any
+    // return, so that a change of theme is never missed.
+    if settings.is_changed() {
+        *theme_collider = None;
+    }
+    let shape = theme_collider
+        .get_or_insert_with(|| collider(&settings.theme.shape))
+        .clone();
     let Some((episode, seed)) = cycle.episode_request.take() else {
         return;
     };
@@ -143,7 +155,7 @@ pub(super) fn spawn_episode(
                 Theme,
                 Name::new(settings.theme.pred.clone()),
                 RigidBody::Dynamic,
-                material_bundle(&settings.theme),
+                material_bundle(&settings.theme, shape.clone()),
                 Velocity::zero(),
                 ExternalImpulse::default(),
                 Damping {

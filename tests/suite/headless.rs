@@ -102,6 +102,35 @@ fn a_body_moved_mid_settle_with_touch_bodies_moves_in_the_physics_too() {
     );
 }
 
+#[test]
+fn an_object_chosen_mid_session_is_the_shape_its_next_episode_spawns() {
+    // The window's object menu replaces the theme of a running world; the world keeps
+    // the theme's collider between episodes, and must build the new object's instead.
+    let scene = paper();
+    let mut app = windowless_app(&scene, "cube");
+    let radii = |app: &mut App| {
+        let mut q = app
+            .world_mut()
+            .query_filtered::<&bevy_rapier3d::prelude::Collider, With<Theme>>();
+        q.iter(app.world())
+            .map(|c| c.as_ball().map(|b| b.radius()))
+            .collect::<Vec<_>>()
+    };
+    episode_and_action(&mut app, (0, 1), [500.0, 500.0]);
+    assert_eq!(radii(&mut app), [None], "one cube");
+    let sphere = scene.theme("sphere").expect("sphere").clone();
+    let stackplay::objects::Shape::Ball { diameter } = sphere.shape else {
+        panic!("the paper's sphere is a ball: {:?}", sphere.shape)
+    };
+    app.world_mut().resource_mut::<SimSettings>().theme = sphere;
+    episode_and_action(&mut app, (1, 2), [500.0, 500.0]);
+    assert_eq!(radii(&mut app), [Some(diameter / 2.0)], "one sphere");
+    app.world_mut().resource_mut::<SimSettings>().theme =
+        scene.theme("cube").expect("cube").clone();
+    episode_and_action(&mut app, (2, 3), [500.0, 500.0]);
+    assert_eq!(radii(&mut app), [None], "the cube again");
+}
+
 fn paper() -> Scene {
     Scene::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))
         .expect("scene")
