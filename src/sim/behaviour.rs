@@ -37,8 +37,7 @@ pub fn tower_shares(records: &[EpisodeRecord], objects: u32) -> Vec<TowerShare> 
     if objects <= 2 {
         return Vec::new();
     }
-    let highest: Vec<u32> = records
-        .chunk_by(|a, b| a.episode == b.episode)
+    let highest: Vec<u32> = episodes(records)
         .map(|e| {
             e.iter()
                 .map(|r| r.observation[0].max(1.0) as u32)
@@ -68,60 +67,46 @@ pub fn towers_text(towers: &[TowerShare]) -> String {
     format!("; towers reached: {}", parts.join(", "))
 }
 
+/// The episodes of `records` (rows in episode order), each the rows of one episode.
+fn episodes(records: &[EpisodeRecord]) -> impl Iterator<Item = &[EpisodeRecord]> {
+    records.chunk_by(|a, b| a.episode == b.episode)
+}
+
+/// Whether a record left the theme stacked: its stack height says so, whatever the
+/// scene's reward.
+fn on_stack(r: &EpisodeRecord) -> bool {
+    r.observation[0] >= 2.0
+}
+
 /// The reward of each episode: the cumulative reward of its last attempt.
 pub fn episode_rewards(records: &[EpisodeRecord]) -> Vec<f64> {
-    let mut out = Vec::new();
-    for (i, r) in records.iter().enumerate() {
-        if records.get(i + 1).is_none_or(|n| n.episode != r.episode) {
-            out.push(r.cum_reward);
-        }
-    }
-    out
+    episodes(records)
+        .filter_map(|e| e.last())
+        .map(|r| r.cum_reward)
+        .collect()
 }
 
 impl RunSummary {
     /// Summarises `records` (rows of whole episodes, in episode order) of `object`, in a
-    /// world of `objects` objects (the scene's `tower.objects`).
+    /// world of `objects` objects (the scene's `tower.objects`). An episode counts as
+    /// stacked when its last attempt left the theme stacked.
     pub fn of(object: &str, records: &[EpisodeRecord], objects: u32) -> Self {
-        let mut episodes = 0usize;
-        let mut stacked = 0usize;
-        let mut first = 0usize;
-        let mut total_reward = 0.0;
-        let mut attempt_in_episode = 0usize;
-        for (i, r) in records.iter().enumerate() {
-            attempt_in_episode += 1;
-            let last = records.get(i + 1).is_none_or(|n| n.episode != r.episode);
-            // The record's stack height says whether the attempt left the theme stacked,
-            // whatever the scene's reward; an episode counts as stacked when it ends so.
-            let on_stack = r.observation[0] >= 2.0;
-            if on_stack && attempt_in_episode == 1 {
-                first += 1;
-            }
-            if last {
-                stacked += usize::from(on_stack);
-                episodes += 1;
-                total_reward += r.cum_reward;
-                attempt_in_episode = 0;
-            }
-        }
-        let frac = |k: usize| {
-            if episodes == 0 {
-                0.0
-            } else {
-                k as f64 / episodes as f64
-            }
+        let episodes: Vec<&[EpisodeRecord]> = episodes(records).collect();
+        let share = |ended: fn(&[EpisodeRecord]) -> Option<&EpisodeRecord>| {
+            let stacked = episodes
+                .iter()
+                .filter_map(|e| ended(e))
+                .filter(|r| on_stack(r));
+            stacked.count() as f64 / episodes.len().max(1) as f64
         };
+        let rewards = episode_rewards(records);
         Self {
             object: object.to_owned(),
-            episodes,
+            episodes: episodes.len(),
             attempts: records.len(),
-            stacked_fraction: frac(stacked),
-            first_attempt_fraction: frac(first),
-            mean_episode_reward: if episodes == 0 {
-                0.0
-            } else {
-                total_reward / episodes as f64
-            },
+            stacked_fraction: share(<[EpisodeRecord]>::last),
+            first_attempt_fraction: share(<[EpisodeRecord]>::first),
+            mean_episode_reward: rewards.iter().sum::<f64>() / rewards.len().max(1) as f64,
             towers: tower_shares(records, objects),
         }
     }
