@@ -91,22 +91,22 @@ impl RunSummary {
     /// world of `objects` objects (the scene's `tower.objects`). An episode counts as
     /// stacked when its last attempt left the theme stacked.
     pub fn of(object: &str, records: &[EpisodeRecord], objects: u32) -> Self {
-        let episodes: Vec<&[EpisodeRecord]> = episodes(records).collect();
-        let share = |ended: fn(&[EpisodeRecord]) -> Option<&EpisodeRecord>| {
-            let stacked = episodes
+        let by_episode: Vec<&[EpisodeRecord]> = episodes(records).collect();
+        let n = by_episode.len().max(1) as f64;
+        let stacked = |end: fn(&[EpisodeRecord]) -> Option<&EpisodeRecord>| {
+            let ended_so = by_episode
                 .iter()
-                .filter_map(|e| ended(e))
+                .filter_map(|e| end(e))
                 .filter(|r| on_stack(r));
-            stacked.count() as f64 / episodes.len().max(1) as f64
+            ended_so.count() as f64 / n
         };
-        let rewards = episode_rewards(records);
         Self {
             object: object.to_owned(),
-            episodes: episodes.len(),
+            episodes: by_episode.len(),
             attempts: records.len(),
-            stacked_fraction: share(<[EpisodeRecord]>::last),
-            first_attempt_fraction: share(<[EpisodeRecord]>::first),
-            mean_episode_reward: rewards.iter().sum::<f64>() / rewards.len().max(1) as f64,
+            stacked_fraction: stacked(<[EpisodeRecord]>::last),
+            first_attempt_fraction: stacked(<[EpisodeRecord]>::first),
+            mean_episode_reward: episode_rewards(records).iter().sum::<f64>() / n,
             towers: tower_shares(records, objects),
         }
     }

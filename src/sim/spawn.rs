@@ -131,17 +131,15 @@ pub(super) fn spawn_episode(
     mut theme_collider: Local<Option<Collider>>,
 ) {
     // The theme's collider is built once per theme, not per piece and episode: a hull or
-    // a mesh's parts cost more to build than a short episode to play. Checked before any
+    // a mesh's parts cost more to build than a short episode to play. Forgotten before any
     // return, so that a change of theme is never missed.
     if settings.is_changed() {
         *theme_collider = None;
     }
-    let shape = theme_collider
-        .get_or_insert_with(|| collider(&settings.theme.shape))
-        .clone();
     let Some((episode, seed)) = cycle.episode_request.take() else {
         return;
     };
+    let shape = theme_collider.get_or_insert_with(|| collider(&settings.theme.shape));
     for e in &themes {
         commands.entity(e).despawn();
     }

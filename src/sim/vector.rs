@@ -328,11 +328,6 @@ impl AsyncStackEnv {
         false
     }
 
-    /// Whether world `world` has been sent a command it has not handed back.
-    pub fn is_working(&self, world: usize) -> bool {
-        self.busy.get(world).copied().unwrap_or(false)
-    }
-
     /// Starts world `world`'s next episode with `seed`; it is ready when reset.
     pub fn send_reset(&mut self, world: usize, seed: u64) -> Result<(), EnvError> {
         self.send(world, Command::Reset(seed))
@@ -364,7 +359,7 @@ impl AsyncStackEnv {
             }
         }
         for &(world, action) in steps {
-            self.send(world, Command::StepReset(action, next_seed(world)))?;
+            self.send_step(world, action, next_seed(world))?;
         }
         Ok(())
     }
