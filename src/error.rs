@@ -70,9 +70,9 @@ impl ConfigError {
     }
 
     /// Reads and parses the RON file at `path`, naming the file (and the place) on failure.
+    /// The file's size is bounded ([`crate::limits::MAX_RON_BYTES`]).
     pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Self::io(path, e))?;
-        ron::from_str(&text).map_err(|e| Self::parse(path, &e))
+        crate::limits::read_ron(path)
     }
 
     pub(crate) fn invalid(path: &Path, field: &str, problem: impl Into<String>) -> Self {
@@ -81,18 +81,5 @@ impl ConfigError {
             field: field.to_owned(),
             problem: problem.into(),
         }
-    }
-}
-
-/// Errors unless `v` is finite and > 0.
-pub(crate) fn check_positive(path: &Path, field: &str, v: f32) -> Result<(), ConfigError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::invalid(
-            path,
-            field,
-            format!("must be a finite number > 0, got {v}"),
-        ))
     }
 }

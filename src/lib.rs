@@ -13,6 +13,7 @@ pub mod error;
 pub mod fsutil;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod limits;
 pub mod nn;
 pub mod novelty;
 pub mod objects;

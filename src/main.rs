@@ -4,7 +4,7 @@ mod cli;
 
 use clap::{Parser, Subcommand};
 
-/// stackplay: detect novel object classes through interaction (Krishnaswamy & Ghaffari, CogSci 2021).
+/// stackplay: detect novel object classes through interaction (Krishnaswamy & Ghaffari, CogSci 2022).
 #[derive(Debug, Parser)]
 #[command(name = "stackplay", version, about)]
 struct Cli {
@@ -97,9 +97,20 @@ fn main() -> std::process::ExitCode {
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {}", cli::message(&e));
-            std::process::ExitCode::FAILURE
-        }
+        Err(e) => report(&e),
+    }
+}
+
+/// Prints the error on one line; a run stopped by Ctrl-C or SIGTERM exits 130 or 143 (as
+/// shells expect), any other failure 1.
+fn report(e: &anyhow::Error) -> std::process::ExitCode {
+    if let Some(i) = e.downcast_ref::<cli::Interrupted>() {
+        eprintln!("{i}");
+        return std::process::ExitCode::from(cli::Interrupted::code());
+    }
+    eprintln!("error: {}", cli::message(e));
+    match stackplay::observe::StopSignal::received() {
+        Some(_) => std::process::ExitCode::from(cli::Interrupted::code()),
+        None => std::process::ExitCode::FAILURE,
     }
 }

@@ -47,19 +47,19 @@ pub struct CurriculumArgs {
     #[arg(long, default_value = "cnn")]
     pub encoder: EncoderKind,
     /// Repetitions of every order.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = super::count::<usize>(0, stackplay::limits::MAX_REPS_EPOCHS))]
     pub reps: usize,
     /// Seed of the repetitions.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Training epochs of every stage, at most.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 500, value_parser = super::count::<usize>(0, stackplay::limits::MAX_REPS_EPOCHS))]
     pub epochs: usize,
     /// End each stage's training at the first epoch whose mean loss is at or below this.
     #[arg(long, value_name = "LOSS")]
     pub until_loss: Option<f32>,
     /// Threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = super::count::<usize>(0, stackplay::limits::MAX_THREADS))]
     pub threads: usize,
     /// Print JSON.
     #[arg(long)]
@@ -99,6 +99,9 @@ impl CurriculumArgs {
 /// Runs the curriculum and prints (or writes) its results.
 pub fn run(args: &CurriculumArgs) -> Result<()> {
     let request = args.request();
+    if let Some(out) = &request.out {
+        super::check_out(out, &[&request.dataset])?;
+    }
     let ds = Dataset::load(&request.dataset)?;
     let spec = request.spec(&ds)?;
     let recorder = args.rerun.open("stackplay curriculum")?;

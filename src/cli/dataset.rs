@@ -26,6 +26,7 @@ pub struct ImportVoxsimArgs {
 
 /// Imports VoxSim files and prints what was written.
 pub fn run_import_voxsim(args: &ImportVoxsimArgs) -> Result<()> {
+    super::check_out(&args.out, &[&args.dir])?;
     let ds = import_voxsim_to(&args.dir, &args.prefix, &args.out)?;
     println!("wrote dataset {}", args.out.display());
     for o in &ds.objects {
@@ -61,6 +62,7 @@ pub struct ExportVoxsimArgs {
 
 /// Exports a dataset in the VoxSim layout.
 pub fn run_export_voxsim(args: &ExportVoxsimArgs) -> Result<()> {
+    super::check_out(&args.out, &[&args.dataset])?;
     let ds = Dataset::load(&args.dataset)?;
     for p in export_voxsim(&ds, &args.prefix, &args.out, args.layout)? {
         println!("wrote {}", p.display());

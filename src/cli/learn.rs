@@ -29,7 +29,7 @@ pub struct TrainArgs {
     #[arg(long, value_enum, default_value = "td3")]
     algo: Algorithm,
     /// Training timesteps [default: the preset's, 2000].
-    #[arg(long)]
+    #[arg(long, value_parser = super::count::<u64>(1, stackplay::limits::MAX_TRAIN_STEPS))]
     steps: Option<u64>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -54,6 +54,8 @@ pub struct TrainArgs {
 
 /// Trains a policy for a scene preset, saving it (and a checkpoint on Ctrl-C).
 pub fn train(args: TrainArgs) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = args.init_from.iter().map(PathBuf::as_path).collect();
+    super::check_out(&args.out, &inputs)?;
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let plan = TrainPlan::new(&scene, &args.preset, args.algo, args.steps)?;
     let recorder = args.rerun.open("stackplay train")?;
@@ -87,11 +89,11 @@ pub fn train(args: TrainArgs) -> Result<()> {
     let meta = match outcome {
         TrainOutcome::Stopped { step, .. } => {
             bar.bar.abandon();
-            eprintln!(
-                "interrupted at step {step}: checkpoint saved to {}; continue with --resume",
+            return Err(super::Interrupted::error(format!(
+                "interrupted at step {step} of {}: checkpoint saved to {}; continue with the same command and --resume",
+                plan.steps,
                 args.out.display()
-            );
-            return Ok(());
+            )));
         }
         TrainOutcome::Finished(meta) => meta,
     };
@@ -140,7 +142,7 @@ pub struct PolicyCheckArgs {
     scene: Option<PathBuf>,
     #[arg(long)]
     object: String,
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = super::count::<u32>(1, stackplay::limits::MAX_EPISODES))]
     episodes: u32,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -193,7 +195,7 @@ pub struct EvalArgs {
     #[arg(long, value_delimiter = ',')]
     objects: Vec<String>,
     /// Timesteps (attempts) per object.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = super::count::<usize>(1, stackplay::limits::MAX_ATTEMPTS))]
     steps: usize,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -208,6 +210,7 @@ pub struct EvalArgs {
 
 /// Lets the policy play with each object and writes the logs as a dataset.
 pub fn eval(args: EvalArgs) -> Result<()> {
+    super::check_out(&args.out, &[&args.policy])?;
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let objects = scene.themes(&args.objects)?;
     let policy = ScenePolicy::load(&args.policy, &scene)?;

@@ -170,6 +170,42 @@ pub fn finish_recording(recorder: Option<stackplay::recording::Recorder>) -> any
     Ok(())
 }
 
+/// A command-line count in `lo..=hi` (a number outside it is refused by clap, naming the
+/// flag, before any work).
+pub fn count<T: TryFrom<u64>>(lo: u64, hi: u64) -> clap::builder::RangedU64ValueParser<T> {
+    clap::builder::RangedU64ValueParser::new().range(lo..=hi)
+}
+
+/// Refuses, before any work, an `--out` folder stackplay may not write
+/// ([`stackplay::fsutil::check_out_dir`]).
+pub fn check_out(out: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    Ok(stackplay::fsutil::check_out_dir(out, inputs)?)
+}
+
+/// A run that stopped before it finished because the user asked: reported as its message
+/// with the shell's exit code for the signal (130 after Ctrl-C, 143 after SIGTERM), so a
+/// script can tell it from a finished run.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct Interrupted {
+    /// What was kept and how to go on.
+    pub message: String,
+}
+
+impl Interrupted {
+    /// The error for a run stopped by a signal, saying `message`.
+    pub fn error(message: impl Into<String>) -> anyhow::Error {
+        anyhow::Error::new(Self {
+            message: message.into(),
+        })
+    }
+
+    /// The exit code: 128 + the signal that stopped the run (130 when none is known).
+    pub fn code() -> u8 {
+        128 + stackplay::observe::StopSignal::received().unwrap_or(2)
+    }
+}
+
 /// The error and its causes on one line, each cause once ([`stackplay::error::message`]).
 pub fn message(e: &anyhow::Error) -> String {
     stackplay::error::message(e.as_ref())

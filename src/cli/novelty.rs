@@ -39,7 +39,7 @@ pub struct NoveltyArgs {
     #[arg(long, default_value = "all")]
     pub features: FeatureSet,
     /// Repetitions.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = super::count::<usize>(0, stackplay::limits::MAX_REPS_EPOCHS))]
     pub reps: usize,
     /// Threshold T: a number (default 25, the paper's, for `--rule paper`), or auto /
     /// auto:ALPHA to calibrate it on the known classes alone so that at most ALPHA (0.05)
@@ -65,14 +65,14 @@ pub struct NoveltyArgs {
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Training epochs: the most each repetition trains.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 500, value_parser = super::count::<usize>(0, stackplay::limits::MAX_REPS_EPOCHS))]
     pub epochs: usize,
     /// End each repetition's training after the first epoch whose mean loss is at or below
     /// this (default: train all epochs, as the notebooks did).
     #[arg(long, value_name = "LOSS")]
     pub until_loss: Option<f32>,
     /// Threads (0 = all cores).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = super::count::<usize>(0, stackplay::limits::MAX_THREADS))]
     pub threads: usize,
     /// Experiment name (single experiments).
     #[arg(long, default_value = "experiment")]
@@ -368,6 +368,9 @@ pub fn format_suite(results: &[ExperimentResult], suite: &Suite) -> String {
 
 /// Runs one experiment or a suite and prints the report (table or JSON).
 pub fn run_novelty(args: &NoveltyArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        super::check_out(out, &[&args.dataset])?;
+    }
     let ds = Dataset::load(&args.dataset)?;
     let (specs, suite) = args.request().specs()?;
     let recorder = args.rerun.open("stackplay novelty")?;

@@ -37,7 +37,7 @@ pub struct RunArgs {
     /// Noise of the centred policy, action units.
     #[arg(long, default_value_t = 5.0)]
     sigma: f32,
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = super::count::<u32>(1, stackplay::limits::MAX_EPISODES))]
     episodes: u32,
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -51,7 +51,7 @@ pub struct RunArgs {
     #[arg(long)]
     quiet: bool,
     /// Worker threads [default: all cores].
-    #[arg(long)]
+    #[arg(long, value_parser = super::count::<usize>(1, stackplay::limits::MAX_THREADS))]
     threads: Option<usize>,
     #[command(flatten)]
     rerun: RerunArgs,
@@ -67,6 +67,10 @@ fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
 
 /// Runs a scripted policy on one object and writes/prints what happened.
 pub fn run(args: RunArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        let header = stackplay::dataset::COLUMN_NAMES.join(",");
+        stackplay::fsutil::check_out_file(out, header.as_bytes(), &[])?;
+    }
     let scene = Scene::load(&scene_path(args.scene.as_deref()))?;
     let theme = scene.theme(&args.object)?.clone();
     if !(args.sigma.is_finite() && args.sigma >= 0.0) {
@@ -180,7 +184,7 @@ pub struct BenchSimArgs {
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Episodes per object and thread setting.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, value_parser = super::count::<u32>(1, stackplay::limits::MAX_EPISODES))]
     episodes: u32,
     /// Objects to measure, comma-separated [default: the scene's themes].
     #[arg(long, value_delimiter = ',')]

@@ -10,6 +10,7 @@ use clap::{Args, Subcommand};
 use indicatif::{MultiProgress, ProgressBar};
 use stackplay::observe::{Observer, Observers, Report, StopSignal};
 use stackplay::sweep::local::{LocalRun, run_local};
+use stackplay::sweep::lock::Lock;
 use stackplay::sweep::slurm::{SlurmOptions, submit, write_scripts};
 use stackplay::sweep::status::status;
 use stackplay::sweep::unit::{Ran, run_unit};
@@ -26,7 +27,7 @@ pub enum SweepCommand {
     Local(LocalArgs),
     /// Write one sbatch script per stage (job arrays); --submit submits them in order.
     Slurm(SlurmArgs),
-    /// Per stage, how many units are done, running, failed or waiting.
+    /// Per stage, how many units are done, running, stopped, stale, failed or waiting.
     Status(DirArg),
     /// Merge a complete plan into DIR/report.md, DIR/summary.json and DIR/figures/.
     Merge(DirArg),
@@ -73,7 +74,7 @@ pub struct LocalArgs {
     /// The plan folder.
     dir: PathBuf,
     /// Worker processes at once [default: the cores].
-    #[arg(long)]
+    #[arg(long, value_parser = super::count::<usize>(1, stackplay::limits::MAX_THREADS))]
     jobs: Option<usize>,
     #[arg(long)]
     quiet: bool,
@@ -192,6 +193,8 @@ impl Observer for UnitBars {
 
 fn local(a: &LocalArgs) -> Result<()> {
     let (dir, plan) = load(&a.dir)?;
+    // held until the run ends: a second `sweep local` of this plan is refused
+    let _lock = Lock::plan(&dir)?;
     let exe = std::env::current_exe().context("the stackplay program's path")?;
     let jobs = a
         .jobs
@@ -250,13 +253,21 @@ fn print_status(dir: &Path) -> Result<()> {
     let (dir, plan) = load(dir)?;
     for (stage, s) in status(&plan, &dir) {
         println!(
-            "{:<8} done {:>4}  running {:>3}  failed {:>3}  waiting {:>4}",
+            "{:<8} done {:>4}  running {:>3}  stopped {:>3}  stale {:>3}  failed {:>3}  waiting {:>4}",
             stage.name(),
             s.done,
             s.running,
+            s.stopped.len(),
+            s.stale.len(),
             s.failed.len(),
             s.waiting
         );
+        for id in &s.stopped {
+            println!("  stopped {id}: what its stopped run left was removed; it runs again");
+        }
+        for (id, why) in &s.stale {
+            println!("  stale {id}: {why}; it runs again");
+        }
         for (id, f) in &s.failed {
             println!("  failed {id}: {} (log: {})", f.error, f.log);
         }

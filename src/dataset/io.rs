@@ -8,6 +8,7 @@ use super::{
     RECORD_COLUMNS,
 };
 use crate::fsutil::write_dir_atomic;
+use crate::limits;
 
 /// `name` with characters outside `[A-Za-z0-9._-]` replaced by `_` (safe as a file name).
 pub fn sanitize(name: &str) -> String {
@@ -144,19 +145,19 @@ pub fn records_to_csv(records: &[EpisodeRecord], header: bool) -> String {
 /// Rows of a CSV file with their 1-based line numbers.
 pub type LinedRows = Vec<(u64, csv::StringRecord)>;
 
-/// Reads `path` as CSV into (line, fields) pairs: the header (when `has_header`) and the rows.
+/// Reads `path` as CSV into (line, fields) pairs: the header (when `has_header`) and the
+/// rows. The file and its lines are bounded ([`crate::limits`]); a leading byte-order mark
+/// is skipped.
 pub fn read_csv_rows(
     path: &Path,
     has_header: bool,
 ) -> Result<(Option<(u64, csv::StringRecord)>, LinedRows), DatasetError> {
-    let bytes = std::fs::read(path).map_err(|source| DatasetError::Io {
-        path: path.to_owned(),
-        source,
-    })?;
+    let bytes = limits::read_bounded(path, limits::MAX_CSV_BYTES, "CSV file")?;
+    limits::check_lines(path, &bytes, limits::MAX_LINE_BYTES)?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
-        .from_reader(bytes.as_slice());
+        .from_reader(limits::strip_bom(&bytes));
     let mut header = None;
     let mut rows = Vec::new();
     for (i, rec) in reader.records().enumerate() {
@@ -219,13 +220,26 @@ pub fn write_dataset(ds: &Dataset, path: &Path) -> Result<(), DatasetError> {
     })
 }
 
+/// Refuses an object's `file` that is not a plain name in the dataset's folder (a path
+/// out of it, an absolute path) or that is hidden (`.` first, as temporary files are).
+fn check_file_name(mpath: &Path, object: &str, file: &str) -> Result<(), DatasetError> {
+    let refuse = |why: &str| {
+        manifest_error(
+            mpath,
+            format!("object {object:?}: file {file:?} is not a plain name: {why}"),
+        )
+    };
+    crate::fsutil::plain_name("file", file).map_err(|e| refuse(e.why))?;
+    if file.starts_with('.') {
+        return Err(refuse("it is hidden (starts with `.`)"));
+    }
+    Ok(())
+}
+
 /// Loads the directory `path`: manifest, then each object's CSV, validating every row.
 pub fn load_dataset(path: &Path) -> Result<Dataset, DatasetError> {
     let mpath = path.join(MANIFEST_FILE);
-    let text = std::fs::read_to_string(&mpath).map_err(|source| DatasetError::Io {
-        path: mpath.clone(),
-        source,
-    })?;
+    let text = limits::read_to_string_bounded(&mpath, limits::MAX_MANIFEST_BYTES, "manifest")?;
     let manifest: Manifest =
         serde_json::from_str(&text).map_err(|e| manifest_error(&mpath, e.to_string()))?;
     if manifest.format != super::FORMAT_VERSION {
@@ -242,12 +256,7 @@ pub fn load_dataset(path: &Path) -> Result<Dataset, DatasetError> {
     }
     let mut objects = Vec::with_capacity(manifest.objects.len());
     for entry in &manifest.objects {
-        if entry.file.contains('/') || entry.file.contains('\\') || entry.file.starts_with('.') {
-            return Err(manifest_error(
-                &mpath,
-                format!("object {:?}: bad file name {:?}", entry.name, entry.file),
-            ));
-        }
+        check_file_name(&mpath, &entry.name, &entry.file)?;
         let csv_path: PathBuf = path.join(&entry.file);
         let (header, rows) = read_csv_rows(&csv_path, true)?;
         match &header {

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use super::io::{parse_row, read_csv_rows, records_to_csv, validate_records};
 use super::voxsim_later::{self, Layout};
 use super::{Dataset, DatasetError, DatasetObject, Provenance};
-use crate::fsutil::write_file_atomic;
+use crate::fsutil::write_dir_atomic;
 
 /// One file of the VoxSim layout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -168,8 +168,19 @@ pub enum ExportLayout {
     Later,
 }
 
+/// Refuses a `prefix` that is not a plain name (`../x` would read or write outside
+/// `dir`), before anything is read or written; the message names `dir`.
+pub fn check_prefix(dir: &Path, prefix: &str) -> Result<(), DatasetError> {
+    crate::fsutil::plain_name("prefix", prefix).map_err(|e| DatasetError::Manifest {
+        path: dir.to_owned(),
+        detail: e.to_string(),
+    })
+}
+
 /// Imports the VoxSim files `<dir>/<prefix>-*.csv` that exist (at least one must).
+/// The prefix must be a plain name ([`check_prefix`]).
 pub fn import_voxsim(dir: &Path, prefix: &str) -> Result<Dataset, DatasetError> {
+    check_prefix(dir, prefix)?;
     let mut objects = Vec::new();
     for f in &VOXSIM_FILES {
         let Some(path) = find_voxsim_file(dir, prefix, f.suffix)? else {
@@ -214,13 +225,15 @@ pub fn suffix_for(object: &DatasetObject) -> String {
 
 /// Writes each object as `<out>/<prefix>-<suffix>.csv` in `layout`: the original
 /// header-less one, or the later one with its header (each file written atomically; all
-/// text is rendered before the first write).
+/// text is rendered before the first write). The prefix must be a plain name
+/// ([`check_prefix`]).
 pub fn export_voxsim(
     ds: &Dataset,
     prefix: &str,
     out: &Path,
     layout: ExportLayout,
 ) -> Result<Vec<PathBuf>, DatasetError> {
+    check_prefix(out, prefix)?;
     let files: Vec<(PathBuf, String)> = ds
         .objects
         .iter()
@@ -242,12 +255,23 @@ pub fn export_voxsim(
             )));
         }
     }
-    for (path, text) in &files {
-        write_file_atomic(path, text.as_bytes()).map_err(|source| DatasetError::Io {
-            path: path.clone(),
+    // the folder is written whole, marked as stackplay's, so a rerun may replace it
+    write_dir_atomic(out, |tmp: &Path| {
+        files.iter().try_for_each(|(path, text)| {
+            let name = path.file_name().map_or_else(|| path.clone(), PathBuf::from);
+            std::fs::write(tmp.join(name), text).map_err(|source| DatasetError::Io {
+                path: path.clone(),
+                source,
+            })
+        })
+    })
+    .map_err(|e| match e {
+        DatasetError::Io { path, source } if path.as_os_str().is_empty() => DatasetError::Io {
+            path: out.to_path_buf(),
             source,
-        })?;
-    }
+        },
+        other => other,
+    })?;
     Ok(files.into_iter().map(|(p, _)| p).collect())
 }
 

@@ -12,6 +12,9 @@ pub enum NoveltyError {
     /// Reading the dataset failed.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
+    /// An output folder stackplay may not write.
+    #[error(transparent)]
+    Out(#[from] crate::fsutil::OutError),
     /// A suite file that cannot be read or is not a suite.
     #[error(transparent)]
     Suite(#[from] crate::error::ConfigError),

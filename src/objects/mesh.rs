@@ -9,6 +9,7 @@ use bevy_rapier3d::parry::transformation::voxelization::FillMode;
 use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
+use crate::limits;
 
 /// Rings (pole to pole) and points per ring of an ellipsoid's hull.
 const RINGS: usize = 8;
@@ -61,6 +62,38 @@ impl Default for Decomposition {
     }
 }
 
+impl Decomposition {
+    /// Checks each parameter against its range ([`crate::limits`]).
+    pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let field = |name: &str| format!("shape.decomposition.{name}");
+        limits::VHACD_RESOLUTION.check(path, &field("resolution"), self.resolution)?;
+        limits::VHACD_CONCAVITY.check(path, &field("concavity"), self.concavity)?;
+        limits::VHACD_MAX_PARTS.check(path, &field("max_parts"), self.max_parts)?;
+        Ok(())
+    }
+
+    /// Refuses a voxel grid for a mesh of extents `size` that would take more than
+    /// [`limits::MAX_VOXEL_BYTES`], before VHACD allocates it.
+    fn check_memory(&self, path: &Path, size: [f32; 3]) -> Result<(), ConfigError> {
+        let cells = limits::voxel_cells(size, self.resolution);
+        let bytes = cells.saturating_mul(limits::VOXEL_CELL_BYTES);
+        if bytes <= limits::MAX_VOXEL_BYTES {
+            return Ok(());
+        }
+        let mib = |b: u64| b / (1024 * 1024);
+        Err(ConfigError::invalid(
+            path,
+            "shape.decomposition.resolution",
+            format!(
+                "{} needs a voxel grid of {cells} cells, about {} MiB, more than the {} MiB allowed (lower the resolution)",
+                self.resolution,
+                mib(bytes),
+                mib(limits::MAX_VOXEL_BYTES)
+            ),
+        ))
+    }
+}
+
 /// A mesh as loaded: its triangles (drawn by the window and recordings) and the convex
 /// parts physics uses. Filled in when the object file is read.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -74,7 +107,8 @@ pub struct MeshData {
 }
 
 /// Reads the OBJ file `file` (relative to the object file `object_path`), scales it by
-/// `scale` and splits it into convex parts.
+/// `scale` and splits it into convex parts. The file, its vertex and triangle counts and
+/// the voxel grid VHACD would build are bounded ([`crate::limits`]).
 pub fn load_mesh(
     object_path: &Path,
     file: &str,
@@ -85,59 +119,121 @@ pub fn load_mesh(
         .parent()
         .unwrap_or_else(|| Path::new("."))
         .join(file);
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(&path, &options).map_err(|e| {
+    let bad = |problem: String| {
         ConfigError::invalid(
             object_path,
             "shape.file",
-            format!("{}: {e}", path.display()),
+            format!("{}: {problem}", path.display()),
         )
-    })?;
-    let mut vertices = Vec::new();
-    let mut triangles = Vec::new();
-    for model in &models {
-        let base = vertices.len() as u32;
-        let m = &model.mesh;
-        vertices.extend(
-            m.positions
-                .chunks_exact(3)
-                .map(|p| [p[0] * scale, p[1] * scale, p[2] * scale]),
-        );
-        triangles.extend(
-            m.indices
-                .chunks_exact(3)
-                .map(|t| [base + t[0], base + t[1], base + t[2]]),
-        );
-    }
-    let bad = |problem: String| ConfigError::invalid(object_path, "shape.file", problem);
+    };
+    let (vertices, triangles) = read_obj(&path, scale).map_err(bad)?;
+    check_counts(object_path, &vertices, &triangles)?;
     if triangles.is_empty() || vertices.iter().flatten().any(|v| !v.is_finite()) {
-        return Err(bad(format!(
-            "{}: needs at least one triangle and finite vertices",
-            path.display()
-        )));
+        return Err(bad(
+            "needs at least one triangle and finite vertices".to_owned()
+        ));
     }
     if let Some(problem) = not_a_solid(&vertices, &triangles) {
-        return Err(bad(format!("{}: {problem}", path.display())));
+        return Err(bad(problem));
     }
+    decomposition.check_memory(object_path, extents(&vertices))?;
     // parry's VHACD asserts on input it cannot split; a closed solid should never reach
     // that, and if one does it is this file's error, not a crash.
     let parts = std::panic::catch_unwind(|| convex_parts(&vertices, &triangles, decomposition))
         .unwrap_or_default();
     if parts.is_empty() {
-        return Err(bad(format!(
-            "{}: VHACD found no convex part",
-            path.display()
-        )));
+        return Err(bad("VHACD found no convex part".to_owned()));
     }
     Ok(MeshData {
         vertices,
         triangles,
         parts,
     })
+}
+
+/// A mesh's vertices and triangles (indices into the vertices).
+type ObjMesh = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+/// Vertices (scaled by `scale`) and triangles of the OBJ file at `path`, read through
+/// [`limits::read_bounded`]; the error is the problem, without the path.
+fn read_obj(path: &Path, scale: f32) -> Result<ObjMesh, String> {
+    let limit = |e: limits::LimitError| {
+        let text = e.to_string();
+        let prefix = format!("{}: ", path.display());
+        text.strip_prefix(&prefix)
+            .map_or(text.clone(), str::to_owned)
+    };
+    let bytes = limits::read_bounded(path, limits::MAX_OBJ_BYTES, "OBJ file").map_err(limit)?;
+    limits::check_lines(path, &bytes, limits::MAX_LINE_BYTES).map_err(limit)?;
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    // Materials are not used: an `mtllib` line reads nothing.
+    let (models, _) = tobj::load_obj_buf(&mut bytes.as_slice(), &options, |_| {
+        Ok((Vec::new(), Default::default()))
+    })
+    .map_err(|e| e.to_string())?;
+    let mut vertices = Vec::new();
+    let mut triangles = Vec::new();
+    for model in &models {
+        let base = u32::try_from(vertices.len()).map_err(|_| "too many vertices".to_owned())?;
+        let m = &model.mesh;
+        vertices.extend(
+            m.positions
+                .chunks_exact(3)
+                .map(|p| [p[0] * scale, p[1] * scale, p[2] * scale]),
+        );
+        for t in m.indices.chunks_exact(3) {
+            let at = |i: u32| {
+                base.checked_add(i)
+                    .ok_or_else(|| "a face index overflows".to_owned())
+            };
+            triangles.push([at(t[0])?, at(t[1])?, at(t[2])?]);
+        }
+    }
+    Ok((vertices, triangles))
+}
+
+/// Refuses a mesh with more vertices or triangles than [`limits`] allows.
+fn check_counts(
+    path: &Path,
+    vertices: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+) -> Result<(), ConfigError> {
+    let why = "a tabletop object needs no finer mesh";
+    let max = |n: usize| n as f64;
+    limits::check_range(
+        path,
+        "shape.file (vertices)",
+        vertices.len(),
+        0.0,
+        max(limits::MAX_MESH_VERTICES),
+        why,
+    )?;
+    limits::check_range(
+        path,
+        "shape.file (triangles)",
+        triangles.len(),
+        0.0,
+        max(limits::MAX_MESH_TRIANGLES),
+        why,
+    )?;
+    Ok(())
+}
+
+/// The extents (x, y, z) of `vertices`' bounding box.
+fn extents(vertices: &[[f32; 3]]) -> [f32; 3] {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for v in vertices {
+        for i in 0..3 {
+            lo[i] = lo[i].min(v[i]);
+            hi[i] = hi[i].max(v[i]);
+        }
+    }
+    std::array::from_fn(|i| (hi[i] - lo[i]).max(0.0))
 }
 
 /// Why the triangles do not bound a solid, if they do not: every edge must be shared by

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ConfigError, check_positive};
+use crate::error::ConfigError;
+use crate::limits;
 
 pub mod extent;
 pub mod mesh;
@@ -163,86 +164,10 @@ fn default_colour() -> [f32; 3] {
 }
 
 impl ObjectDef {
-    /// Checks every number a simulation relies on; `path` names the file in the message.
+    /// Checks every number a simulation relies on against its range ([`crate::limits`]);
+    /// `path` names the file in the message. A mesh's own extents and the object's mass
+    /// are checked once the mesh is read ([`load_object`]).
     pub fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let pos = |field: &str, v: f32| check_positive(path, &format!("shape.{field}"), v);
-        match &self.shape {
-            Shape::Cuboid { size } => {
-                for (axis, v) in ["x", "y", "z"].iter().zip(size) {
-                    pos(&format!("size.{axis}"), *v)?;
-                }
-            }
-            Shape::Ball { diameter } => pos("diameter", *diameter)?,
-            Shape::Cylinder { diameter, height } | Shape::Cone { diameter, height } => {
-                pos("diameter", *diameter)?;
-                pos("height", *height)?;
-            }
-            Shape::Capsule { diameter, length } => {
-                pos("diameter", *diameter)?;
-                pos("length", *length)?;
-                if length < diameter {
-                    return Err(ConfigError::invalid(
-                        path,
-                        "shape.length",
-                        format!(
-                            "a capsule's length ({length}) must be at least its diameter ({diameter})"
-                        ),
-                    ));
-                }
-            }
-            Shape::ConvexHull { points } => {
-                if points.len() < 4 || points.iter().flatten().any(|v| !v.is_finite()) {
-                    return Err(ConfigError::invalid(
-                        path,
-                        "shape.points",
-                        "a convex hull needs at least 4 finite points",
-                    ));
-                }
-            }
-            Shape::Ellipsoid { size, taper } => {
-                for (axis, v) in ["x", "y", "z"].iter().zip(size) {
-                    pos(&format!("size.{axis}"), *v)?;
-                }
-                if !(0.0..1.0).contains(taper) {
-                    return Err(ConfigError::invalid(
-                        path,
-                        "shape.taper",
-                        format!("must lie in [0, 1), got {taper}"),
-                    ));
-                }
-            }
-            Shape::Mesh {
-                scale,
-                decomposition,
-                ..
-            } => {
-                pos("scale", *scale)?;
-                pos("decomposition.concavity", decomposition.concavity)?;
-                if decomposition.resolution < 8 || decomposition.max_parts == 0 {
-                    return Err(ConfigError::invalid(
-                        path,
-                        "shape.decomposition",
-                        "needs a resolution of at least 8 and at least one part",
-                    ));
-                }
-            }
-        }
-        check_positive(path, "material.density", self.material.density)?;
-        let m = &self.material;
-        if !(m.friction.is_finite() && m.friction >= 0.0) {
-            return Err(ConfigError::invalid(
-                path,
-                "material.friction",
-                "must be a finite number >= 0",
-            ));
-        }
-        if !(0.0..=1.0).contains(&m.restitution) {
-            return Err(ConfigError::invalid(
-                path,
-                "material.restitution",
-                "must lie in [0, 1]",
-            ));
-        }
         if self.pred.trim().is_empty() {
             return Err(ConfigError::invalid(
                 path,
@@ -250,6 +175,30 @@ impl ObjectDef {
                 "the name must not be empty",
             ));
         }
+        validate_shape(&self.shape, path)?;
+        self.validate_material(path)
+    }
+
+    fn validate_material(&self, path: &Path) -> Result<(), ConfigError> {
+        let m = &self.material;
+        limits::DENSITY.check(path, "material.density", m.density)?;
+        limits::FRICTION.check(path, "material.friction", m.friction)?;
+        limits::RESTITUTION.check(path, "material.restitution", m.restitution)?;
+        for (c, v) in ["r", "g", "b"].iter().zip(self.colour) {
+            limits::COLOUR.check(path, &format!("colour.{c}"), v)?;
+        }
+        Ok(())
+    }
+
+    /// Checks the object's mass (density times volume) and its extents, once its shape is
+    /// complete (a mesh read).
+    fn validate_mass(&self, path: &Path) -> Result<(), ConfigError> {
+        let (lo, hi) = extent::local_aabb(&self.shape);
+        for (axis, d) in ["x", "y", "z"].iter().zip((hi - lo).to_array()) {
+            limits::SIZE_M.check(path, &format!("shape extent {axis}"), d)?;
+        }
+        let mass = self.material.density * self.volume();
+        limits::MASS_KG.check(path, "mass (material.density x volume)", mass)?;
         Ok(())
     }
 
@@ -280,9 +229,78 @@ impl ObjectDef {
     }
 }
 
+/// Checks a shape's sizes and parameters against their ranges.
+fn validate_shape(shape: &Shape, path: &Path) -> Result<(), ConfigError> {
+    let size = |field: &str, v: f32| limits::SIZE_M.check(path, &format!("shape.{field}"), v);
+    match shape {
+        Shape::Cuboid { size: s } | Shape::Ellipsoid { size: s, .. } => {
+            for (axis, v) in ["x", "y", "z"].iter().zip(s) {
+                size(&format!("size.{axis}"), *v)?;
+            }
+        }
+        Shape::Ball { diameter } => size("diameter", *diameter)?,
+        Shape::Cylinder { diameter, height } | Shape::Cone { diameter, height } => {
+            size("diameter", *diameter)?;
+            size("height", *height)?;
+        }
+        Shape::Capsule { diameter, length } => validate_capsule(path, *diameter, *length)?,
+        Shape::ConvexHull { points } => validate_hull(path, points)?,
+        Shape::Mesh {
+            scale,
+            decomposition,
+            ..
+        } => {
+            limits::MESH_SCALE.check(path, "shape.scale", *scale)?;
+            decomposition.validate(path)?;
+        }
+    }
+    if let Shape::Ellipsoid { taper, .. } = shape
+        && !(0.0..1.0).contains(taper)
+    {
+        return Err(ConfigError::invalid(
+            path,
+            "shape.taper",
+            format!("must lie in [0, 1), got {taper}"),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_capsule(path: &Path, diameter: f32, length: f32) -> Result<(), ConfigError> {
+    limits::SIZE_M.check(path, "shape.diameter", diameter)?;
+    limits::SIZE_M.check(path, "shape.length", length)?;
+    if length < diameter {
+        return Err(ConfigError::invalid(
+            path,
+            "shape.length",
+            format!("a capsule's length ({length}) must be at least its diameter ({diameter})"),
+        ));
+    }
+    Ok(())
+}
+
+/// A hull's points: 4 to [`limits::MAX_HULL_POINTS`], each coordinate in range (its
+/// extents are checked with the object's mass).
+fn validate_hull(path: &Path, points: &[[f32; 3]]) -> Result<(), ConfigError> {
+    limits::check_range(
+        path,
+        "shape.points (count)",
+        points.len(),
+        4.0,
+        limits::MAX_HULL_POINTS,
+        "a convex hull needs at least 4 points",
+    )?;
+    for (i, p) in points.iter().enumerate() {
+        for (axis, v) in ["x", "y", "z"].iter().zip(p) {
+            limits::COORD_M.check(path, &format!("shape.points[{i}].{axis}"), *v)?;
+        }
+    }
+    Ok(())
+}
+
 /// Reads and validates one object file.
 pub fn load_object(path: &Path) -> Result<ObjectDef, ConfigError> {
-    let mut def: ObjectDef = ConfigError::read_ron(path)?;
+    let mut def: ObjectDef = limits::read_ron(path)?;
     def.validate(path)?;
     if let Shape::Mesh {
         file,
@@ -293,6 +311,7 @@ pub fn load_object(path: &Path) -> Result<ObjectDef, ConfigError> {
     {
         *data = mesh::load_mesh(path, file, *scale, decomposition)?;
     }
+    def.validate_mass(path)?;
     Ok(def)
 }
 

@@ -124,21 +124,67 @@ impl StopSignal {
         self.0.load(Ordering::SeqCst)
     }
 
-    /// The process's Ctrl-C signal: raised when the user presses Ctrl-C. The handler is
-    /// installed once per process; later calls share the same signal.
+    /// The process's stop signal: raised when the user presses Ctrl-C (SIGINT) or the
+    /// process is asked to end (SIGTERM, on Linux: as `kill` and Slurm do), so that the
+    /// work stops where it can leave a resumable state. The handlers are installed once per
+    /// process; later calls share the same signal.
     pub fn ctrl_c() -> Result<Self, ObserveError> {
-        static SIGNAL: OnceLock<Result<StopSignal, String>> = OnceLock::new();
-        SIGNAL
+        PROCESS_SIGNAL
             .get_or_init(|| {
                 let s = StopSignal::new();
                 let raised = s.clone();
-                ctrlc::set_handler(move || raised.raise())
-                    .map(|()| s)
-                    .map_err(|e| e.to_string())
+                ctrlc::set_handler(move || {
+                    RECEIVED.store(SIGINT, Ordering::SeqCst);
+                    raised.raise();
+                })
+                .map_err(|e| e.to_string())?;
+                catch_sigterm()?;
+                Ok(s)
             })
             .clone()
             .map_err(ObserveError::CtrlC)
     }
+
+    /// The signal that raised the process's stop signal, if one did: 2 (SIGINT) or 15
+    /// (SIGTERM). The binary exits with 128 + it, as shells expect.
+    pub fn received() -> Option<u8> {
+        match RECEIVED.load(Ordering::SeqCst) {
+            0 => None,
+            n => Some(n),
+        }
+    }
+}
+
+const SIGINT: u8 = 2;
+
+/// The process's stop signal, once [`StopSignal::ctrl_c`] made it.
+static PROCESS_SIGNAL: OnceLock<Result<StopSignal, String>> = OnceLock::new();
+
+/// The signal that raised [`PROCESS_SIGNAL`] (0 while none has).
+static RECEIVED: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// Raises the process's stop signal on SIGTERM.
+#[cfg(target_os = "linux")]
+fn catch_sigterm() -> Result<(), String> {
+    extern "C" fn on_term(_: libc::c_int) {
+        // async-signal-safe: two atomic stores, no allocation, no lock
+        RECEIVED.store(libc::SIGTERM as u8, Ordering::SeqCst);
+        if let Some(Ok(s)) = PROCESS_SIGNAL.get() {
+            s.raise();
+        }
+    }
+    let handler = on_term as extern "C" fn(libc::c_int) as libc::sighandler_t;
+    // SAFETY: installs a handler that only performs atomic stores (async-signal-safe).
+    let previous = unsafe { libc::signal(libc::SIGTERM, handler) };
+    if previous == libc::SIG_ERR {
+        return Err(std::io::Error::last_os_error().to_string());
+    }
+    Ok(())
+}
+
+#[cfg(not(target_os = "linux"))]
+fn catch_sigterm() -> Result<(), String> {
+    Ok(())
 }
 
 impl Observer for StopSignal {

@@ -54,6 +54,9 @@ pub struct RecorderOptions {
 /// Errors of recording.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
+    /// A file at `--rerun` that is not a recording stackplay could have written.
+    #[error("--rerun: {0}")]
+    Out(#[from] crate::fsutil::OutError),
     #[error("--rerun {}: the directory {} does not exist", path.display(), dir.display())]
     NoDirectory { path: PathBuf, dir: PathBuf },
     #[error("--rerun {}: cannot write there", path.display())]
@@ -151,6 +154,8 @@ fn check_file(path: &Path) -> Result<FileTarget, RecordingError> {
         || "recording.rrd".into(),
         |n| n.to_string_lossy().into_owned(),
     );
+    // an existing file is replaced only when it is a recording (rerun's RRF header)
+    crate::fsutil::check_out_file(path, b"RRF", &[])?;
     let temp = dir.join(format!(".{name}.{}", crate::fsutil::unique_suffix()));
     // Probe that the directory takes a file, before any work starts.
     std::fs::File::create(&temp)

@@ -109,9 +109,7 @@ impl RewardRule {
             ("reward.partial_success", self.partial_success),
             ("reward.touched_destination", self.touched_destination),
         ] {
-            if !v.is_finite() {
-                return Err(ConfigError::invalid(path, field, "must be a finite number"));
-            }
+            crate::limits::REWARD.check(path, field, v)?;
         }
         Ok(())
     }

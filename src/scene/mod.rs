@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{ConfigError, check_positive};
+use crate::error::ConfigError;
+use crate::limits;
 use crate::objects::{ObjectDef, ObjectLibrary};
 
 mod agent;
@@ -304,7 +305,7 @@ pub struct Scene {
 impl Scene {
     /// Reads, parses and validates a scene file and the objects it names.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let bytes = std::fs::read(path).map_err(|e| ConfigError::io(path, e))?;
+        let bytes = limits::read_bounded(path, limits::MAX_RON_BYTES, "scene file")?;
         Self::from_bytes(path, bytes)
     }
 
@@ -385,8 +386,9 @@ impl Scene {
 impl SceneFile {
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
         self.validate_physics(path)?;
-        self.validate_noise(path)?;
+        // The action range first: the noise and the presets are bounded by it.
         self.validate_action(path)?;
+        self.validate_noise(path)?;
         self.reward.validate(path)?;
         self.observation.validate(path)?;
         self.tower.validate(path)?;
@@ -395,67 +397,81 @@ impl SceneFile {
 
     fn validate_physics(&self, path: &Path) -> Result<(), ConfigError> {
         let p = &self.physics;
-        if !(p.gravity.is_finite() && p.gravity < 0.0) {
-            return Err(ConfigError::invalid(
-                path,
-                "physics.gravity",
-                "must be a finite negative number",
-            ));
-        }
-        check_positive(path, "physics.dt", p.dt)?;
-        check_positive(path, "physics.length_unit", p.length_unit)?;
-        check_at_least_one(path, "physics.solver_iterations", p.solver_iterations)?;
-        for (field, v) in [
-            ("physics.ground_friction", p.ground_friction),
-            ("physics.angular_damping", p.angular_damping),
-            ("physics.linear_damping", p.linear_damping),
-            ("place_gap", self.place_gap),
-        ] {
-            check_non_negative(path, field, v)?;
-        }
+        limits::GRAVITY.check(path, "physics.gravity", p.gravity)?;
+        limits::DT_S.check(path, "physics.dt", p.dt)?;
+        limits::LENGTH_UNIT_M.check(path, "physics.length_unit", p.length_unit)?;
+        limits::SOLVER_ITERATIONS.check(path, "physics.solver_iterations", p.solver_iterations)?;
+        limits::FRICTION.check(path, "physics.ground_friction", p.ground_friction)?;
+        limits::DAMPING.check(path, "physics.angular_damping", p.angular_damping)?;
+        limits::DAMPING.check(path, "physics.linear_damping", p.linear_damping)?;
+        limits::PLACE_GAP_M.check(path, "place_gap", self.place_gap)?;
+        self.validate_settle(path)
+    }
+
+    /// The settle times and thresholds, and the update budget they make with `physics.dt`.
+    fn validate_settle(&self, path: &Path) -> Result<(), ConfigError> {
         let s = &self.settle;
         for (field, v) in [
             ("settle.limit_s", s.limit_s),
             ("settle.quiet_s", s.quiet_s),
-            ("settle.linear_threshold", s.linear_threshold),
-            ("settle.angular_threshold", s.angular_threshold),
             ("settle.ground_s", s.ground_s),
         ] {
-            check_positive(path, field, v)?;
+            limits::SETTLE_S.check(path, field, v)?;
         }
+        limits::SPEED_THRESHOLD.check(path, "settle.linear_threshold", s.linear_threshold)?;
+        limits::SPEED_THRESHOLD.check(path, "settle.angular_threshold", s.angular_threshold)?;
+        let updates = f64::from(s.limit_s) / f64::from(self.physics.dt);
+        limits::check_range(
+            path,
+            "settle.limit_s / physics.dt",
+            updates,
+            1.0,
+            limits::MAX_SETTLE_UPDATES,
+            "physics updates one attempt may take",
+        )?;
         Ok(())
     }
 
     fn validate_noise(&self, path: &Path) -> Result<(), ConfigError> {
         let n = &self.noise;
-        check_non_negative(path, "noise.observation_sd", n.observation_sd)?;
-        check_non_negative(path, "noise.placement_sd", n.placement_sd)?;
+        limits::OBSERVATION_SD.check(path, "noise.observation_sd", n.observation_sd)?;
+        limits::check_range(
+            path,
+            "noise.placement_sd",
+            n.placement_sd,
+            0.0,
+            f64::from(self.action.n),
+            "action units: at most the action range n",
+        )?;
         let [lo, hi] = n.voxsim_drag;
-        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo <= hi) {
+        limits::DRAG_WIDTHS.check(path, "noise.voxsim_drag.0", lo)?;
+        limits::DRAG_WIDTHS.check(path, "noise.voxsim_drag.1", hi)?;
+        if lo > hi {
             return Err(ConfigError::invalid(
                 path,
                 "noise.voxsim_drag",
                 format!("must be a range (lo, hi) of widths with 0 <= lo <= hi, got ({lo}, {hi})"),
             ));
         }
-        if !(0.0..=1.0).contains(&n.voxsim_misfire) {
-            return Err(ConfigError::invalid(
-                path,
-                "noise.voxsim_misfire",
-                format!("must be a probability in [0, 1], got {}", n.voxsim_misfire),
-            ));
+        limits::PROBABILITY.check(path, "noise.voxsim_misfire", n.voxsim_misfire)?;
+        self.validate_jitter(path)
+    }
+
+    fn validate_jitter(&self, path: &Path) -> Result<(), ConfigError> {
+        let j = &self.jitter;
+        limits::FOOTPRINT_M2.check(path, "jitter.reference_footprint", j.reference_footprint)?;
+        limits::JITTER_NS.check(path, "jitter.base", j.base)?;
+        if let VerticalAxisJitter::Along(v) = j.vertical_axis {
+            for (axis, c) in ["x", "y", "z"].iter().zip(v) {
+                limits::DIRECTION.check(path, &format!("jitter.vertical_axis.{axis}"), c)?;
+            }
         }
-        check_positive(
-            path,
-            "jitter.reference_footprint",
-            self.jitter.reference_footprint,
-        )?;
-        check_non_negative(path, "jitter.base", self.jitter.base)
+        Ok(())
     }
 
     fn validate_action(&self, path: &Path) -> Result<(), ConfigError> {
-        check_positive(path, "action.n", self.action.n)?;
-        check_positive(path, "action.width_per_unit", self.action.width_per_unit)?;
+        limits::ACTION_N.check(path, "action.n", self.action.n)?;
+        limits::WIDTH_PER_UNIT.check(path, "action.width_per_unit", self.action.width_per_unit)?;
         let [mx, mz] = self.action.optimum();
         if ![mx, mz]
             .iter()
@@ -467,14 +483,22 @@ impl SceneFile {
                 "must lie in [0, n] on both axes",
             ));
         }
-        check_at_least_one(path, "attempts_per_episode", self.attempts_per_episode)
+        limits::ATTEMPTS.check(path, "attempts_per_episode", self.attempts_per_episode)?;
+        Ok(())
     }
 
     /// The training presets and the theme list.
     fn validate_protocol(&self, path: &Path) -> Result<(), ConfigError> {
         for (name, p) in &self.presets {
-            check_non_negative(path, &format!("presets.{name}.tremor"), p.tremor)?;
-            check_at_least_one(path, &format!("presets.{name}.steps"), p.steps)?;
+            limits::check_range(
+                path,
+                &format!("presets.{name}.tremor"),
+                p.tremor,
+                0.0,
+                f64::from(self.action.n),
+                "action units: at most the action range n",
+            )?;
+            limits::TRAIN_STEPS.check(path, &format!("presets.{name}.steps"), p.steps)?;
         }
         if self.themes.is_empty() {
             return Err(ConfigError::invalid(
@@ -483,30 +507,6 @@ impl SceneFile {
                 "name at least one theme object",
             ));
         }
-        Ok(())
-    }
-}
-
-fn check_non_negative(path: &Path, field: &str, v: f32) -> Result<(), ConfigError> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(())
-    } else {
-        Err(ConfigError::invalid(
-            path,
-            field,
-            format!("must be a finite number >= 0, got {v}"),
-        ))
-    }
-}
-
-fn check_at_least_one<N: PartialEq + Default>(
-    path: &Path,
-    field: &str,
-    n: N,
-) -> Result<(), ConfigError> {
-    if n == N::default() {
-        Err(ConfigError::invalid(path, field, "must be at least 1"))
-    } else {
         Ok(())
     }
 }

@@ -161,7 +161,7 @@ impl StackEnv {
         app.update();
         app.world_mut().run_schedule(SimStep);
         let f = &settings.scene;
-        let max_updates = (f.settle.limit_s / f.physics.dt).ceil() as u32 + 10;
+        let max_updates = crate::limits::update_budget(f.settle.limit_s, f.physics.dt);
         Self {
             app,
             n: f.action.n,

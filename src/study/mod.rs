@@ -45,8 +45,8 @@ pub enum StudyError {
     Cca(#[from] crate::analysis::cca::CcaError),
     #[error(transparent)]
     Fingerprint(#[from] crate::analysis::fingerprint::FingerprintError),
-    #[error("{} exists; give another --out (nothing was written)", .0.display())]
-    Exists(PathBuf),
+    #[error(transparent)]
+    Out(#[from] crate::fsutil::OutError),
     #[error("{}: no VoxSim CSV files named after the folder (e.g. {}/122521-2cubes.csv)", .0.display(), .0.display())]
     NoVoxsim(PathBuf),
     #[error("figure {name}: {msg}")]

@@ -56,9 +56,8 @@ pub fn run_study(
     observer: &dyn Observer,
 ) -> Result<Summary, StudyError> {
     let started = Instant::now();
-    if opts.out.exists() {
-        return Err(StudyError::Exists(opts.out.clone()));
-    }
+    let inputs: Vec<&Path> = opts.voxsim.iter().map(PathBuf::as_path).collect();
+    crate::fsutil::check_out_dir(&opts.out, &inputs)?;
     let timer = StageTimer::default();
     let observers = crate::observe::Observers(vec![observer, &timer]);
     let mut summary = None;

@@ -9,8 +9,8 @@ use std::path::Path;
 
 use super::SweepError;
 use super::outputs::{
-    EvalOutput, Manifest, NoveltyOutput, TrainOutput, read_ron, sha256_hex, unit_dir, verify,
-    write_json,
+    EvalOutput, Manifest, NoveltyOutput, TrainOutput, Unverified, read_ron, sha256_hex, unit_dir,
+    verify, write_json,
 };
 use super::plan::{Plan, Point, Stage};
 use super::summary::{
@@ -24,15 +24,18 @@ use crate::study::summary::{
 };
 
 /// Every unit but the merge verified: their manifests, or the error naming the missing and
-/// the corrupt ones.
-fn check_complete(plan: &Plan, dir: &Path) -> Result<Vec<(Stage, Manifest)>, SweepError> {
+/// the corrupt (or stale) ones.
+pub(crate) fn check_complete(
+    plan: &Plan,
+    dir: &Path,
+) -> Result<Vec<(Stage, Manifest)>, SweepError> {
     let mut missing = Vec::new();
     let mut corrupt = Vec::new();
     let mut manifests = Vec::new();
     for u in plan.units.iter().filter(|u| u.stage != Stage::Merge) {
-        match verify(dir, &u.id) {
+        match verify(dir, u) {
             Ok(m) => manifests.push((u.stage, m)),
-            Err(e) if e == "not run" => missing.push(u.id.clone()),
+            Err(Unverified::NotRun) => missing.push(u.id.clone()),
             Err(e) => corrupt.push(format!("{}: {e}", u.id)),
         }
     }
@@ -265,6 +268,10 @@ pub fn merge(plan: &Plan, dir: &Path, started: std::time::Instant) -> Result<(),
         unit: "merge".to_owned(),
         files,
         seconds: started.elapsed().as_secs_f64(),
+        inputs: manifests
+            .iter()
+            .map(|(_, m)| (m.unit.clone(), m.digest()))
+            .collect(),
     };
     crate::fsutil::write_dir_atomic(&unit_dir(dir, "merge"), |tmp| {
         write_json(&tmp.join("manifest.json"), &m)

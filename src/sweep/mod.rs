@@ -8,6 +8,7 @@
 pub mod figures;
 pub mod file;
 pub mod local;
+pub mod lock;
 pub mod merge;
 pub mod outputs;
 pub mod plan;
@@ -25,6 +26,9 @@ use std::path::{Path, PathBuf};
 /// Errors of planning, running and merging a sweep.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
+    /// The plan folder is one stackplay may not write.
+    #[error(transparent)]
+    Out(#[from] crate::fsutil::OutError),
     #[error(transparent)]
     Config(#[from] crate::error::ConfigError),
     #[error(transparent)]
@@ -52,11 +56,26 @@ pub enum SweepError {
         missing: Vec<String>,
         corrupt: Vec<String>,
     },
-    #[error("{} units failed ({}); {waiting} units did not run", failed.len(),
-        failed.iter().map(|(u, log)| format!("{u}: see {log}")).collect::<Vec<_>>().join(", "))]
+    #[error("{} units failed ({}); {} units did not run{}", failed.len(),
+        failed.iter().map(|(u, log)| format!("{u}: see {log}")).collect::<Vec<_>>().join(", "),
+        waiting.len(), if waiting.is_empty() { String::new() } else { format!(" ({})", some(waiting)) })]
     Failed {
         failed: Vec<(String, String)>,
-        waiting: usize,
+        waiting: Vec<String>,
+    },
+    #[error("{} units can never run, their inputs never done: {}", units.len(), some(units))]
+    NotReady { units: Vec<String> },
+    #[error("{what} is being run by {holder}; wait for it or stop it")]
+    Locked { what: String, holder: String },
+    #[error("{} does not match {} beside it: it was edited by hand; run `sweep plan` again", plan.display(), hash.display())]
+    EditedPlan { plan: PathBuf, hash: PathBuf },
+    #[error("{}: {msg}; run `sweep plan` again", path.display())]
+    InvalidPlan { path: PathBuf, msg: String },
+    #[error("{option} {value:?} cannot be passed to sbatch: {why}")]
+    SlurmOption {
+        option: &'static str,
+        value: String,
+        why: &'static str,
     },
     #[error("figure {name}: {msg}")]
     Figure { name: String, msg: String },
@@ -68,6 +87,15 @@ pub enum SweepError {
     Stopped,
 }
 
+/// The first ten of `ids`, and how many more.
+fn some(ids: &[String]) -> String {
+    let shown = ids.iter().take(10).cloned().collect::<Vec<_>>().join(", ");
+    match ids.len().saturating_sub(10) {
+        0 => shown,
+        more => format!("{shown} and {more} more"),
+    }
+}
+
 impl SweepError {
     fn io(path: &Path, source: std::io::Error) -> Self {
         Self::Io {
@@ -77,15 +105,24 @@ impl SweepError {
     }
 }
 
-/// Plans `sweep` into `dir`: writes `dir/plan.json` (refusing a folder that holds another
-/// plan; the same plan again is harmless) and returns the plan.
+/// Plans `sweep` into `dir`: writes `dir/plan.json` and its hash (refusing a folder that
+/// holds another plan; the same plan again is harmless, and so is planning the same sweep
+/// over its plan edited by hand) and returns the plan.
 pub fn plan_into(sweep: &Sweep, dir: &Path) -> Result<Plan, SweepError> {
     let p = plan(sweep, dir)?;
-    if dir.join("plan.json").exists() {
-        if Plan::load(dir).ok().as_ref() == Some(&p) {
-            return Ok(p);
+    let path = dir.join("plan.json");
+    if path.exists() {
+        let same = std::fs::read(&path).ok() == Some(p.to_bytes()?);
+        let replaces_edited = match Plan::load(dir) {
+            Err(SweepError::EditedPlan { .. }) => Plan::same_sweep(&path, &p),
+            _ => false,
+        };
+        if !same && !replaces_edited {
+            return Err(SweepError::OtherPlan(dir.to_path_buf()));
         }
-        return Err(SweepError::OtherPlan(dir.to_path_buf()));
+    } else {
+        // a new plan folder: never one of the user's own files
+        crate::fsutil::claim_dir(dir)?;
     }
     p.write(dir)?;
     Ok(p)

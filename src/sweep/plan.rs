@@ -369,26 +369,127 @@ fn combinations(sweep: &Sweep) -> Vec<Values> {
     out
 }
 
+/// The file beside `plan.json` that holds its SHA-256 (as `sha256sum` writes it).
+pub const HASH_FILE: &str = "plan.sha256";
+
 impl Plan {
-    /// The plan in `dir` (`DIR/plan.json`).
+    /// The plan in `dir` (`DIR/plan.json`), refused where its bytes do not match
+    /// `DIR/plan.sha256` or a unit is not what `sweep plan` writes.
     pub fn load(dir: &Path) -> Result<Self, SweepError> {
         let path = dir.join("plan.json");
-        let text = std::fs::read(&path).map_err(|e| SweepError::io(&path, e))?;
-        serde_json::from_slice(&text).map_err(|e| SweepError::Json {
-            path,
-            msg: e.to_string(),
-        })
-    }
-
-    /// Writes the plan to `dir/plan.json`, whole.
-    pub fn write(&self, dir: &Path) -> Result<(), SweepError> {
-        let path = dir.join("plan.json");
-        let mut bytes = serde_json::to_vec_pretty(self).map_err(|e| SweepError::Json {
+        let bytes = std::fs::read(&path).map_err(|e| SweepError::io(&path, e))?;
+        check_hash(dir, &path, &bytes)?;
+        let plan: Plan = serde_json::from_slice(&bytes).map_err(|e| SweepError::Json {
             path: path.clone(),
             msg: e.to_string(),
         })?;
+        plan.check()
+            .map_err(|msg| SweepError::InvalidPlan { path, msg })?;
+        Ok(plan)
+    }
+
+    /// Its bytes in `plan.json`.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, SweepError> {
+        let mut bytes = serde_json::to_vec_pretty(self).map_err(|e| SweepError::Json {
+            path: PathBuf::from("plan.json"),
+            msg: e.to_string(),
+        })?;
         bytes.push(b'\n');
-        crate::fsutil::write_file_atomic(&path, &bytes).map_err(|e| SweepError::io(&path, e))
+        Ok(bytes)
+    }
+
+    /// Writes the plan to `dir/plan.json`, whole, and its hash to `dir/plan.sha256`.
+    pub fn write(&self, dir: &Path) -> Result<(), SweepError> {
+        let path = dir.join("plan.json");
+        let bytes = self.to_bytes()?;
+        crate::fsutil::write_file_atomic(&path, &bytes).map_err(|e| SweepError::io(&path, e))?;
+        let hash = dir.join(HASH_FILE);
+        let line = format!("{}  plan.json\n", super::outputs::sha256_hex(&bytes));
+        crate::fsutil::write_file_atomic(&hash, line.as_bytes())
+            .map_err(|e| SweepError::io(&hash, e))
+    }
+
+    /// Whether the plan file at `path` (whatever its hash) plans the same sweep of the same
+    /// study as `other`.
+    pub(crate) fn same_sweep(path: &Path, other: &Plan) -> bool {
+        let old = std::fs::read(path)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<Plan>(&b).ok());
+        old.is_some_and(|o| o.sweep == other.sweep && o.study == other.study)
+    }
+
+    /// The first way the plan is not one `sweep plan` writes: a unit id that is not a
+    /// plain file name or not unique, an input or output that is not a unit's or not a
+    /// plain relative path.
+    fn check(&self) -> Result<(), String> {
+        let mut stages: BTreeMap<&str, Stage> = BTreeMap::new();
+        for u in &self.units {
+            crate::fsutil::plain_name("unit id", &u.id).map_err(|e| e.to_string())?;
+            if stages.insert(&u.id, u.stage).is_some() {
+                return Err(format!("unit id {:?} is given twice", u.id));
+            }
+        }
+        for u in &self.units {
+            for i in &u.inputs {
+                match stages.get(i.as_str()) {
+                    Some(s) if *s < u.stage => {}
+                    Some(_) => return Err(format!("unit {} reads {i}, of no earlier stage", u.id)),
+                    None => {
+                        return Err(format!("unit {} reads {i}, which is not in the plan", u.id));
+                    }
+                }
+            }
+            for o in &u.outputs {
+                let plain = !o.is_empty()
+                    && Path::new(o)
+                        .components()
+                        .all(|c| matches!(c, std::path::Component::Normal(_)));
+                if !plain {
+                    return Err(format!(
+                        "unit {} writes {o:?}, outside the plan folder",
+                        u.id
+                    ));
+                }
+            }
+            self.check_work(u)?;
+        }
+        self.check_points(&stages)
+    }
+
+    /// Whether the units a unit's work reads are among its inputs.
+    fn check_work(&self, u: &Unit) -> Result<(), String> {
+        let read = match &u.work {
+            Work::Eval { train, .. } => Some(train),
+            Work::Novelty { eval, .. } => Some(eval),
+            Work::Train { .. } | Work::Merge => None,
+        };
+        match read {
+            Some(r) if !u.inputs.contains(r) => Err(format!(
+                "unit {} reads {r}, which is not among its inputs",
+                u.id
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Whether every unit a point names is in the plan.
+    fn check_points(&self, stages: &BTreeMap<&str, Stage>) -> Result<(), String> {
+        for p in &self.points {
+            let named = p.policies.values().chain(
+                p.datasets
+                    .values()
+                    .flat_map(|d| std::iter::once(&d.eval).chain(&d.experiments)),
+            );
+            for id in named {
+                if !stages.contains_key(id.as_str()) {
+                    return Err(format!(
+                        "a point of seed {} names unit {id}, which is not in the plan",
+                        p.seed
+                    ));
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The unit called `id`.
@@ -429,5 +530,25 @@ impl Plan {
                 (s, us.len(), us.iter().map(|u| u.cost_s).sum())
             })
             .collect()
+    }
+}
+
+/// Whether `bytes`, read from `path`, match the hash `sweep plan` wrote beside them.
+fn check_hash(dir: &Path, path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
+    let hash = dir.join(HASH_FILE);
+    let Ok(recorded) = std::fs::read_to_string(&hash) else {
+        return Err(SweepError::InvalidPlan {
+            path: hash,
+            msg: "missing: the plan was not written by `sweep plan`".to_owned(),
+        });
+    };
+    let want = super::outputs::sha256_hex(bytes);
+    if recorded.split_whitespace().next() == Some(want.as_str()) {
+        Ok(())
+    } else {
+        Err(SweepError::EditedPlan {
+            plan: path.to_path_buf(),
+            hash,
+        })
     }
 }

@@ -1,17 +1,19 @@
 //! Running one unit (`stackplay sweep run DIR --unit K`): it reads only its inputs' output
 //! folders and writes only its own, whole (a hidden folder swapped in at the end), with a
-//! manifest of its files' hashes. A unit whose outputs are complete is skipped; one whose
-//! inputs are missing fails with the list of what it waits for.
+//! manifest of its files' hashes and of its inputs' manifests. A unit whose outputs are
+//! complete and current is skipped; one whose inputs are missing fails with the list of
+//! what it waits for; one run by another process (its lock, `DIR/locks/<id>.lock`) is refused.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::SweepError;
+use super::lock::{LOCKS_WORK, Lock};
 use super::outputs::{
-    EvalOutput, Failure, Manifest, NoveltyOutput, TrainOutput, failure_path, hash_tree, unit_dir,
-    verify, write_json, write_ron,
+    EvalOutput, Failure, Manifest, NoveltyOutput, TrainOutput, failure_path, hash_tree,
+    read_manifest, temporaries, unit_dir, verify, write_json, write_ron,
 };
-use super::plan::{Plan, Unit, Work};
+use super::plan::{Plan, Stage, Unit, Work};
 use crate::dataset::Dataset;
 use crate::observe::Observer;
 use crate::scene::Scene;
@@ -28,8 +30,10 @@ pub enum Ran {
     Done,
 }
 
-/// Runs `unit` of `plan` in `dir`, unless its outputs are complete. A failure is recorded
-/// under `DIR/failed/` with `log`, where the unit's output goes, for `sweep status`.
+/// Runs `unit` of `plan` in `dir`, unless its outputs are complete (for the merge: and
+/// every input still is), holding the unit's lock throughout (refused while another
+/// process holds it) and first removing what a stopped run of it left. A failure is
+/// recorded under `DIR/failed/` with `log`, where the unit's output goes, for `sweep status`.
 pub fn run_unit(
     plan: &Plan,
     dir: &Path,
@@ -37,14 +41,19 @@ pub fn run_unit(
     log: &str,
     observer: &dyn Observer,
 ) -> Result<Ran, SweepError> {
-    if verify(dir, &unit.id).is_ok() {
+    let _lock = Lock::unit(dir, &unit.id)?;
+    if LOCKS_WORK {
+        // nobody else runs this unit: what a stopped run of it left can go
+        super::status::remove_all(&temporaries(dir, unit));
+    }
+    if is_done(plan, dir, unit) {
         return Ok(Ran::Skipped);
     }
     // the merge names its missing and corrupt inputs itself
     let missing: Vec<String> = unit
         .inputs
         .iter()
-        .filter(|i| unit.stage != super::plan::Stage::Merge && verify(dir, i).is_err())
+        .filter(|i| unit.stage != Stage::Merge && !input_done(plan, dir, i))
         .cloned()
         .collect();
     if !missing.is_empty() {
@@ -69,6 +78,32 @@ pub fn run_unit(
     result.map(|()| Ran::Done)
 }
 
+/// Whether `unit`'s outputs are complete and current; the merge's also re-checks every
+/// input's outputs against its manifest.
+fn is_done(plan: &Plan, dir: &Path, unit: &Unit) -> bool {
+    verify(dir, unit).is_ok()
+        && (unit.stage != Stage::Merge || super::merge::check_complete(plan, dir).is_ok())
+}
+
+/// Whether input `id` of a unit is done.
+fn input_done(plan: &Plan, dir: &Path, id: &str) -> bool {
+    plan.unit(id).is_some_and(|u| verify(dir, u).is_ok())
+}
+
+/// Each input's manifest digest, as the unit reads it.
+fn input_digests(dir: &Path, unit: &Unit) -> Result<BTreeMap<String, String>, SweepError> {
+    unit.inputs
+        .iter()
+        .map(|i| -> Result<(String, String), SweepError> {
+            let m = read_manifest(dir, i).map_err(|e| SweepError::Waiting {
+                unit: unit.id.clone(),
+                missing: vec![format!("{i} ({e})")],
+            })?;
+            Ok((i.clone(), m.digest()))
+        })
+        .collect()
+}
+
 fn execute(
     plan: &Plan,
     dir: &Path,
@@ -79,9 +114,10 @@ fn execute(
     let out = unit_dir(dir, &unit.id);
     // a unit's folder is filled under a hidden name, its manifest last, then swapped in
     let filled = |fill: &dyn Fn(&Path) -> Result<(), SweepError>| {
+        let inputs = input_digests(dir, unit)?;
         crate::fsutil::write_dir_atomic(&out, |tmp| {
             fill(tmp)?;
-            write_manifest(tmp, &unit.id, started)
+            write_manifest(tmp, &unit.id, inputs, started)
         })
     };
     match &unit.work {
@@ -103,7 +139,12 @@ fn execute(
 }
 
 /// Hashes the unit's files (as they will lie in `dir/units/<id>`) into its manifest.
-fn write_manifest(tmp: &Path, id: &str, started: std::time::Instant) -> Result<(), SweepError> {
+fn write_manifest(
+    tmp: &Path,
+    id: &str,
+    inputs: BTreeMap<String, String>,
+    started: std::time::Instant,
+) -> Result<(), SweepError> {
     let mut files = BTreeMap::new();
     hash_tree(tmp, tmp, &mut files).map_err(|e| SweepError::io(tmp, e))?;
     let rel = unit_dir(Path::new(""), id);
@@ -115,6 +156,7 @@ fn write_manifest(tmp: &Path, id: &str, started: std::time::Instant) -> Result<(
         unit: id.to_owned(),
         files,
         seconds: started.elapsed().as_secs_f64(),
+        inputs,
     };
     write_json(&tmp.join("manifest.json"), &m)
 }

@@ -8,9 +8,11 @@
 
 mod common;
 
+mod adversarial;
 mod agent_options;
 mod atomic;
 mod behaviour;
+mod bounds;
 mod cli;
 mod config_files;
 mod curriculum;

@@ -463,6 +463,10 @@ fn the_recording_does_not_depend_on_the_thread_count() {
 /// it is on go to its file, with the same entity tree as `stackplay train --rerun`; nothing
 /// after it is turned off does.
 #[cfg(feature = "gui")]
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn the_window_records_the_session_while_the_toggle_is_on() {
     let dir = tmp("gui");

@@ -92,6 +92,10 @@ fn magenta([r, g, b]: [u8; 3]) -> bool {
     r > 60 && b > 60 && r.abs_diff(b) < 50 && u16::from(g) * 3 < u16::from(r.min(b))
 }
 
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn a_person_clicks_stacks_misses_and_the_window_shows_the_scene() {
     let dir = tmp("play");
@@ -236,6 +240,10 @@ fn terracotta([r, g, b]: [u8; 3]) -> bool {
         && !magenta([r, g, b])
 }
 
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn a_tower_scene_draws_every_cube_and_clicks_build_on_the_top() {
     let dir = tmp("tower");
@@ -277,6 +285,10 @@ fn a_tower_scene_draws_every_cube_and_clicks_build_on_the_top() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn at_half_resolution_the_view_shows_the_scene_and_clicks_land_where_they_did() {
     // the clicks wait for the panels' layout to settle (egui's animations run on wall
@@ -367,6 +379,10 @@ fn without_a_display_the_workbench_says_so_in_one_line_and_exits_2() {
     }
 }
 
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn without_a_gpu_adapter_the_workbench_says_so_in_one_line_and_exits_2() {
     let dir = tmp("nogpu");
@@ -459,6 +475,10 @@ fn pair(kind: &str, status: &str) -> (String, String) {
     (kind.to_owned(), status.to_owned())
 }
 
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn the_panels_train_and_evaluate_leaving_the_bytes_the_cli_leaves() {
     let dir = tmp("jobs");
@@ -536,7 +556,14 @@ fn the_panels_train_and_evaluate_leaving_the_bytes_the_cli_leaves() {
 }
 
 #[test]
-#[ignore = "needs the VoxSim logs: set STACKPLAY_VOXSIM (README)"]
+#[cfg_attr(
+    stackplay_window_tests,
+    ignore = "needs the VoxSim logs: set STACKPLAY_VOXSIM (README)"
+)]
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs the VoxSim logs (STACKPLAY_VOXSIM) and a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1)"
+)]
 fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
     let voxsim = common::voxsim_logs();
     let dir = tmp("novelty");
@@ -640,6 +667,10 @@ fn curriculum_dataset(dir: &Path) -> PathBuf {
     path
 }
 
+#[cfg_attr(
+    not(stackplay_window_tests),
+    ignore = "needs a display: xvfb-run and a Vulkan driver (apt-get install xvfb mesa-vulkan-drivers libvulkan1), found when the tests were built"
+)]
 #[test]
 fn the_curriculum_tab_shows_every_stage_and_writes_what_the_cli_writes() {
     let dir = tmp("curriculum");

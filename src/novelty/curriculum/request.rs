@@ -111,7 +111,7 @@ pub fn write_result(result: &CurriculumResult, dir: &Path) -> Result<(), Novelty
         path: path.clone(),
         source,
     };
-    std::fs::create_dir_all(dir).map_err(io)?;
+    crate::fsutil::claim_dir(dir)?;
     crate::fsutil::write_file_atomic(&path, json.as_bytes()).map_err(io)
 }
 

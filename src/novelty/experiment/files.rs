@@ -4,8 +4,10 @@
 use super::*;
 
 /// Writes every result's outputs into `dir` (see [`write_outputs`]) once all are made,
-/// so a run stopped half-way leaves none.
+/// so a run stopped half-way leaves none. `dir` must be absent, empty or stackplay's
+/// ([`crate::fsutil::claim_dir`]): files are never mixed into a folder of the user's.
 pub fn write_all_outputs(results: &[ExperimentResult], dir: &Path) -> Result<(), NoveltyError> {
+    crate::fsutil::claim_dir(dir)?;
     results.iter().try_for_each(|r| write_outputs(r, dir))
 }
 
