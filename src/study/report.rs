@@ -14,14 +14,18 @@ use crate::analysis::stats::mean;
 /// own accuracies move by about 0.2 from run to run).
 pub const AGREE_WITHIN: f64 = 0.2;
 
+/// What a report asks its readers to cite (CITATION.cff and the README hold the same).
+pub const CITE: &str = "Cite the study as: Krishnaswamy, N. & Ghaffari, S. (2022). Exploiting Embodied Simulation to Detect Novel Object Classes Through Interaction. *Proceedings of the Annual Meeting of the Cognitive Science Society*, 44 (arXiv:2204.08107); and stackplay as its `CITATION.cff` says.";
+
 /// The report as Markdown, with links to `figures`.
 pub fn markdown(o: &Outputs, figures: &[Figure]) -> String {
     let s = &o.summary;
     let mut m = String::new();
     let _ = writeln!(
         m,
-        "# stackplay paper: the study of Krishnaswamy & Ghaffari (2021) on our physics\n"
+        "# stackplay paper: the study of Krishnaswamy & Ghaffari (2022) on our physics\n"
     );
+    let _ = writeln!(m, "{CITE}\n");
     let _ = writeln!(
         m,
         "Seed {}, {} novelty repetitions, threshold T = {}, classifiers trained {}{}; {:.0} s in all. Every number is in `summary.json`.\n",

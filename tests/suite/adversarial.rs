@@ -10,21 +10,26 @@ use std::time::{Duration, Instant, SystemTime};
 
 use crate::common::{self, s, tmp_dir};
 
-/// Every file under `root` with its bytes and modification time, and every folder.
+/// Every file under `root` with its bytes and modification time (a link: its target),
+/// and every folder.
 fn snapshot(root: &Path) -> BTreeMap<PathBuf, Option<(Vec<u8>, SystemTime)>> {
     let mut out = BTreeMap::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
         for e in std::fs::read_dir(&dir).expect("read_dir").flatten() {
             let p = e.path();
-            if p.is_dir() {
+            let meta = std::fs::symlink_metadata(&p).expect("metadata");
+            let mtime = meta.modified().expect("mtime");
+            if meta.is_dir() {
                 out.insert(p.clone(), None);
                 stack.push(p);
+            } else if meta.is_file() {
+                out.insert(p.clone(), Some((std::fs::read(&p).expect("read"), mtime)));
             } else {
-                let m = std::fs::metadata(&p)
-                    .and_then(|m| m.modified())
-                    .expect("mtime");
-                out.insert(p.clone(), Some((std::fs::read(&p).expect("read"), m)));
+                // a link: where it points, and when it was made
+                let target = std::fs::read_link(&p).expect("link");
+                let bytes = target.as_os_str().as_encoded_bytes().to_vec();
+                out.insert(p.clone(), Some((bytes, mtime)));
             }
         }
     }
@@ -402,5 +407,86 @@ fn sigterm_of_eval_exits_143_and_writes_no_dataset() {
     assert!(
         !out.exists() && !started(&out)(),
         "no dataset, no temporary"
+    );
+}
+
+#[test]
+fn a_symlink_loop_as_out_or_as_input_is_one_line() {
+    let base = tmp_dir("adv-loop");
+    let looped = base.join("loop");
+    std::os::unix::fs::symlink(&looped, &looped).expect("symlink");
+    let before = snapshot(&base);
+    let out = common::stackplay(&[
+        "train",
+        "--preset",
+        "accurate",
+        "--steps",
+        "30",
+        "--out",
+        s(&looped),
+    ]);
+    refused(&out, "is not a folder");
+    let out = common::stackplay(&["cca", "--dataset", s(&looped)]);
+    refused(&out, "symbolic links");
+    assert_eq!(snapshot(&base), before);
+}
+
+/// A tmpfs of `kib` KiB mounted at a fresh folder (`at`), unmounted on drop, before the
+/// folder holding it is removed.
+struct SmallDisk {
+    at: PathBuf,
+    _holder: crate::common::Tmp,
+}
+
+impl SmallDisk {
+    fn mount(kib: u32) -> Self {
+        let holder = tmp_dir("adv-disk");
+        let at = holder.join("disk");
+        std::fs::create_dir(&at).expect("mkdir");
+        let size = format!("size={kib}k");
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &size, "tmpfs", s(&at)])
+            .status()
+            .expect("mount");
+        assert!(ok.success(), "mounting a tmpfs needs root");
+        Self {
+            at,
+            _holder: holder,
+        }
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.at).status();
+    }
+}
+
+#[test]
+#[ignore = "mounts a small tmpfs: needs root (CI runs it with --include-ignored)"]
+fn a_full_disk_fails_in_one_line_and_leaves_no_partial_output() {
+    let base = tmp_dir("adv-full");
+    let pol = small_policy(&base);
+    let disk = SmallDisk::mount(64);
+    let out = disk.at.join("ds");
+    let o = common::stackplay(&[
+        "eval",
+        "--policy",
+        s(&pol),
+        "--steps",
+        "400",
+        "--quiet",
+        "--out",
+        s(&out),
+    ]);
+    let err = refused(&o, "No space left on device");
+    assert!(err.contains("ds"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&disk.at)
+        .expect("disk")
+        .flatten()
+        .collect();
+    assert!(
+        left.is_empty(),
+        "partial output left on the full disk: {left:?}"
     );
 }

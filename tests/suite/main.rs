@@ -18,6 +18,7 @@ mod config_files;
 mod curriculum;
 mod decision_rules;
 mod determinism;
+mod docs_commands;
 mod docs_links;
 mod fidelity;
 mod headless;

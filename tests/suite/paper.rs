@@ -316,6 +316,10 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
     check_encoders(&v);
     let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
     assert!(
+        report.contains("(2022)") && report.contains("arXiv:2204.08107"),
+        "the report names what to cite"
+    );
+    assert!(
         report.contains("## Beyond the paper: a recurrent encoder"),
         "the encoders' section is missing"
     );
