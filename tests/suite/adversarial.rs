@@ -54,6 +54,19 @@ fn refused(o: &Output, what: &str) -> String {
     err
 }
 
+/// `stackplay train` of 30 steps into `out`.
+fn train_30(out: &Path) -> Output {
+    common::stackplay(&[
+        "train",
+        "--preset",
+        "accurate",
+        "--steps",
+        "30",
+        "--out",
+        s(out),
+    ])
+}
+
 /// A policy trained for a few steps into `base/policy` (the command's own output).
 fn small_policy(base: &Path) -> PathBuf {
     let pol = base.join("policy");
@@ -161,15 +174,7 @@ fn a_file_where_a_folder_goes_is_refused_and_left_where_it_is() {
     let notes = base.join("notes.txt");
     std::fs::write(&notes, b"my notes\n").expect("write");
     let before = snapshot(&base);
-    let out = common::stackplay(&[
-        "train",
-        "--preset",
-        "accurate",
-        "--steps",
-        "30",
-        "--out",
-        s(&notes),
-    ]);
+    let out = train_30(&notes);
     refused(&out, "is not a folder");
     assert_eq!(snapshot(&base), before, "no hidden copy, no change");
 }
@@ -229,26 +234,11 @@ fn an_out_inside_or_over_an_input_is_refused() {
     let pol = small_policy(&base);
     let before = snapshot(&base);
     let inside = pol.join("eval");
-    let out = common::stackplay(&[
-        "eval",
-        "--policy",
-        s(&pol),
-        "--steps",
-        "5",
-        "--out",
-        s(&inside),
-    ]);
-    refused(&out, "inside the input");
-    let out = common::stackplay(&[
-        "eval",
-        "--policy",
-        s(&pol),
-        "--steps",
-        "5",
-        "--out",
-        s(&pol),
-    ]);
-    refused(&out, "the same path as the input");
+    let eval_into = |out: &Path| {
+        common::stackplay(&["eval", "--policy", s(&pol), "--steps", "5", "--out", s(out)])
+    };
+    refused(&eval_into(&inside), "inside the input");
+    refused(&eval_into(&pol), "the same path as the input");
     assert_eq!(snapshot(&base), before, "the policy is untouched");
 }
 
@@ -416,15 +406,7 @@ fn a_symlink_loop_as_out_or_as_input_is_one_line() {
     let looped = base.join("loop");
     std::os::unix::fs::symlink(&looped, &looped).expect("symlink");
     let before = snapshot(&base);
-    let out = common::stackplay(&[
-        "train",
-        "--preset",
-        "accurate",
-        "--steps",
-        "30",
-        "--out",
-        s(&looped),
-    ]);
+    let out = train_30(&looped);
     refused(&out, "is not a folder");
     let out = common::stackplay(&["cca", "--dataset", s(&looped)]);
     refused(&out, "symbolic links");
