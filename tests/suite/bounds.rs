@@ -28,33 +28,7 @@ fn refused(o: &Output, needles: &[&str]) -> String {
 /// A world in `dir`: `objects/` with the shipped cube and `files` (name, text), and a copy
 /// of the paper's scene (edited by `edit`) stacking cubes from it. Returns the scene.
 fn world(dir: &Path, files: &[(&str, String)], edit: impl Fn(String) -> String) -> PathBuf {
-    let objects = dir.join("objects");
-    std::fs::create_dir_all(&objects).expect("objects dir");
-    std::fs::copy(
-        root().join("assets/objects/cube.ron"),
-        objects.join("cube.ron"),
-    )
-    .expect("cube");
-    for (name, text) in files {
-        std::fs::write(objects.join(name), text).expect("object file");
-    }
-    let paper = std::fs::read_to_string(root().join("scenes/paper.ron")).expect("paper.ron");
-    let scene = paper
-        .replace(
-            "objects_dir: \"../assets/objects\"",
-            "objects_dir: \"objects\"",
-        )
-        .replace(
-            "themes: [\"cube\", \"sphere\", \"cylinder\", \"capsule\", \"small_cube\"]",
-            "themes: [\"cube\"]",
-        );
-    assert!(
-        scene.contains("themes: [\"cube\"]"),
-        "paper.ron's themes moved"
-    );
-    let path = dir.join("scene.ron");
-    std::fs::write(&path, edit(scene)).expect("scene");
-    path
+    crate::common::local_world(dir, files, ("scene.ron", "\"cube\""), edit)
 }
 
 /// `stackplay run` on `scene`, asked to write its records to `dir/out.csv`; returns the

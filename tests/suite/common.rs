@@ -105,6 +105,43 @@ pub fn s(p: &Path) -> &str {
     p.to_str().expect("utf8 path")
 }
 
+/// A world of its own in `dir`: `objects/` with the shipped cube and `files` (name, text),
+/// and `dir/<scene>`, a copy of the paper's scene stacking `themes` (the cube among them)
+/// from that folder, edited by `edit`. Returns the scene's path.
+pub fn local_world(
+    dir: &Path,
+    files: &[(&str, String)],
+    (scene, themes): (&str, &str),
+    edit: impl Fn(String) -> String,
+) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let objects = dir.join("objects");
+    std::fs::create_dir_all(&objects).expect("objects dir");
+    std::fs::copy(
+        root.join("assets/objects/cube.ron"),
+        objects.join("cube.ron"),
+    )
+    .expect("cube");
+    for (name, text) in files {
+        std::fs::write(objects.join(name), text).expect("object file");
+    }
+    let want = format!("themes: [{themes}]");
+    let text = std::fs::read_to_string(root.join("scenes/paper.ron"))
+        .expect("paper.ron")
+        .replace(
+            "objects_dir: \"../assets/objects\"",
+            "objects_dir: \"objects\"",
+        )
+        .replace(
+            "themes: [\"cube\", \"sphere\", \"cylinder\", \"capsule\", \"small_cube\"]",
+            &want,
+        );
+    assert!(text.contains(&want), "the paper scene's themes line moved");
+    let path = dir.join(scene);
+    std::fs::write(&path, edit(text)).expect("scene");
+    path
+}
+
 /// The shipped paper scene.
 pub fn paper_scene() -> stackplay::scene::Scene {
     stackplay::scene::Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper.ron"))

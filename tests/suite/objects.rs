@@ -50,40 +50,16 @@ fn u_block_obj(depth: f32) -> String {
 /// A folder with the shipped cube, a U block from `u.obj` (2 cm units), and a copy of the
 /// paper's scene that uses them.
 fn u_block_world(dir: &Path) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let objects = dir.join("objects");
-    std::fs::create_dir_all(&objects).expect("objects dir");
-    std::fs::copy(
-        root.join("assets/objects/cube.ron"),
-        objects.join("cube.ron"),
-    )
-    .expect("cube");
-    std::fs::write(objects.join("u.obj"), u_block_obj(1.0)).expect("mesh");
-    std::fs::write(
-        objects.join("u_block.ron"),
-        r#"Object(pred: "u_block", type_id: 42, head: "rectangular_prism", rotat_sym: [],
+    let u_block = r#"Object(pred: "u_block", type_id: 42, head: "rectangular_prism", rotat_sym: [],
     concavity: Concave, embodiment: (movable: true),
     shape: Mesh(file: "u.obj", scale: 0.02, decomposition: (resolution: 48, concavity: 0.005, max_parts: 8)),
-    material: (density: 2.0, friction: 0.5, restitution: 0.0))"#,
-    )
-    .expect("object");
-    let scene = std::fs::read_to_string(root.join("scenes/paper.ron"))
-        .expect("scene")
-        .replace(
-            "objects_dir: \"../assets/objects\"",
-            "objects_dir: \"objects\"",
-        )
-        .replace(
-            "themes: [\"cube\", \"sphere\", \"cylinder\", \"capsule\", \"small_cube\"]",
-            "themes: [\"cube\", \"u_block\"]",
-        );
-    assert!(
-        scene.contains("\"u_block\"]"),
-        "the paper scene's themes line moved"
-    );
-    let path = dir.join("u.ron");
-    std::fs::write(&path, scene).expect("scene");
-    path
+    material: (density: 2.0, friction: 0.5, restitution: 0.0))"#;
+    let files = [
+        ("u.obj", u_block_obj(1.0)),
+        ("u_block.ron", u_block.to_owned()),
+    ];
+    let scene = ("u.ron", "\"cube\", \"u_block\"");
+    crate::common::local_world(dir, &files, scene, |t| t)
 }
 
 #[test]
