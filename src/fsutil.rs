@@ -225,17 +225,25 @@ fn replaceable(dir: &Path) -> io::Result<bool> {
 /// stackplay wrote; and neither one of `inputs`, inside one, nor holding one. Nothing is
 /// created or changed.
 pub fn check_out_dir(out: &Path, inputs: &[&Path]) -> Result<(), OutError> {
-    match std::fs::symlink_metadata(out) {
-        Ok(m) if m.is_dir() => {
-            if !replaceable(out).map_err(|e| unwritable(out, e))? {
-                return Err(OutError::NotOurs(out.to_path_buf()));
-            }
-        }
-        Ok(_) => return Err(OutError::NotAFolder(out.to_path_buf())),
-        Err(e) if absent(&e) => check_parent(out)?,
-        Err(e) => return Err(unwritable(out, e)),
+    if !replaceable_dir_at(out)? {
+        check_parent(out)?;
     }
     check_inputs(out, inputs)
+}
+
+/// Whether a directory stackplay may replace is at `out` (`false`: nothing is there); a
+/// folder of someone else's files, or anything that is not a folder, is an error.
+fn replaceable_dir_at(out: &Path) -> Result<bool, OutError> {
+    match std::fs::symlink_metadata(out) {
+        Ok(m) if m.is_dir() => match replaceable(out) {
+            Ok(true) => Ok(true),
+            Ok(false) => Err(OutError::NotOurs(out.to_path_buf())),
+            Err(e) => Err(unwritable(out, e)),
+        },
+        Ok(_) => Err(OutError::NotAFolder(out.to_path_buf())),
+        Err(e) if absent(&e) => Ok(false),
+        Err(e) => Err(unwritable(out, e)),
+    }
 }
 
 /// Checks, before any work, that a file may be written at `out`: absent (with a writable
@@ -335,12 +343,8 @@ pub fn claim_dir(dir: &Path) -> Result<(), OutError> {
 /// can (then removed); elsewhere it is first renamed aside, so that it stays whole under
 /// that name until the new one is in place.
 fn swap_in(tmp: &Path, path: &Path) -> io::Result<()> {
-    match std::fs::symlink_metadata(path) {
-        Err(e) if e.kind() == io::ErrorKind::NotFound => return std::fs::rename(tmp, path),
-        Err(e) => return Err(e),
-        Ok(m) if !m.is_dir() => return Err(OutError::NotAFolder(path.to_path_buf()).into()),
-        Ok(_) if !replaceable(path)? => return Err(OutError::NotOurs(path.to_path_buf()).into()),
-        Ok(_) => {}
+    if !replaceable_dir_at(path)? {
+        return std::fs::rename(tmp, path);
     }
     if exchange(tmp, path)? {
         return std::fs::remove_dir_all(tmp);

@@ -221,13 +221,26 @@ fn files_under(dir: &Path, rel: &Path) -> Vec<String> {
 
 /// The files under `root`, relative to `base` (as [`hash_tree`] names them).
 fn list_tree(base: &Path, root: &Path, out: &mut Vec<String>) -> std::io::Result<()> {
+    for_each_file(base, root, &mut |rel, _| {
+        out.push(rel);
+        Ok(())
+    })
+}
+
+/// Calls `visit` with each file under `root` (recursively): its name relative to `base`,
+/// and its path.
+fn for_each_file(
+    base: &Path,
+    root: &Path,
+    visit: &mut dyn FnMut(String, &Path) -> std::io::Result<()>,
+) -> std::io::Result<()> {
     for entry in std::fs::read_dir(root)? {
         let path = entry?.path();
         if path.is_dir() {
-            list_tree(base, &path, out)?;
+            for_each_file(base, &path, visit)?;
         } else {
             let rel = path.strip_prefix(base).unwrap_or(&path);
-            out.push(rel.to_string_lossy().into_owned());
+            visit(rel.to_string_lossy().into_owned(), &path)?;
         }
     }
     Ok(())
@@ -271,17 +284,10 @@ pub(crate) fn hash_tree(
     root: &Path,
     out: &mut BTreeMap<String, String>,
 ) -> std::io::Result<()> {
-    for entry in std::fs::read_dir(root)? {
-        let path = entry?.path();
-        if path.is_dir() {
-            hash_tree(base, &path, out)?;
-        } else {
-            let rel = path.strip_prefix(base).unwrap_or(&path);
-            let bytes = std::fs::read(&path)?;
-            out.insert(rel.to_string_lossy().into_owned(), sha256_hex(&bytes));
-        }
-    }
-    Ok(())
+    for_each_file(base, root, &mut |rel, path| {
+        out.insert(rel, sha256_hex(&std::fs::read(path)?));
+        Ok(())
+    })
 }
 
 /// Writes `value` as pretty JSON to `path`, whole.
