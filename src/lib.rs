@@ -1,5 +1,5 @@
 //! stackplay: can an agent tell that an object is of a kind it has never seen, only from how
-//! it behaves when the agent plays with it? A workbench for Krishnaswamy & Ghaffari (CogSci 2021).
+//! it behaves when the agent plays with it? A workbench for Krishnaswamy & Ghaffari (CogSci 2022).
 //!
 //! Data flow: objects and scenes (data files) -> the stacking world (`sim`, driven through
 //! `env`) -> attempt records (`dataset`) -> analysis and novelty detection; `study` runs
@@ -8,6 +8,7 @@
 pub mod agents;
 pub mod analysis;
 pub mod bench;
+pub mod command;
 pub mod dataset;
 pub mod error;
 pub mod fsutil;

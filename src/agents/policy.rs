@@ -251,7 +251,11 @@ impl LoadedPolicy {
 /// Reads `policy.json` of the policy directory `dir` (refusing other formats).
 pub fn read_meta(dir: &Path) -> Result<PolicyMeta, AgentError> {
     let p = dir.join(POLICY_JSON);
-    let bytes = std::fs::read(&p).map_err(|e| AgentError::io(&p, e))?;
+    let bytes = crate::limits::read_bounded(&p, crate::limits::MAX_MANIFEST_BYTES, "policy.json")
+        .map_err(|e| match e {
+        crate::limits::LimitError::Io { file, source } => AgentError::io(file, source),
+        other => AgentError::corrupt(&p, other.to_string()),
+    })?;
     let value: serde_json::Value = serde_json::from_slice(&bytes)
         .map_err(|e| AgentError::corrupt(&p, format!("policy.json: {e}")))?;
     let format = value.get("format").and_then(serde_json::Value::as_u64);

@@ -68,7 +68,7 @@ pub fn gui(args: GuiArgs) -> Result<std::process::ExitCode> {
         scene.theme(o)?;
     }
     let script = match &args.script {
-        Some(p) => stackplay::gui::command::read_script(p)?,
+        Some(p) => stackplay::command::read_script(p)?,
         None => Vec::new(),
     };
     let recorder = args.rerun.open("stackplay gui")?;

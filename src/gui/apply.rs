@@ -12,13 +12,13 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
 use super::Speed;
-use super::command::{JobCommand, Play, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
 use super::jobs::{Jobs, curriculum, eval, novelty, train};
 use super::panels::PanelState;
 use super::session::{Actor, Player, Session};
 use super::view::Orbit;
 use crate::agents::scripted::Scripted;
 use crate::agents::stacking::ScenePolicy;
+use crate::command::{JobCommand, Play, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
 use crate::scene::SceneFile;
 use crate::sim::drive::{SimMode, SimRate};
 use crate::sim::{AttemptCycle, SimSettings, Theme};

@@ -3,7 +3,6 @@
 //! library (the attempt cycle, policies, datasets) and shows what comes back.
 
 pub mod apply;
-pub mod command;
 mod egui_shader;
 pub mod jobs;
 pub mod panels;
@@ -22,10 +21,10 @@ use bevy::prelude::*;
 use bevy::window::WindowResolution;
 use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
 
+use crate::command::{JobCommand, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
 use crate::scene::Scene;
 use crate::sim::drive::{DriveSet, SimDriverPlugin, SimMode, SimRate};
 use crate::sim::{AttemptCycle, AttemptFinished, Released, SimClock, SimSettings, StackingPlugin};
-use command::{JobCommand, ScriptCommand, UiCommand, WindowCommand, WorldCommand};
 use session::Session;
 
 /// How the workbench starts.

@@ -14,11 +14,11 @@ mod training;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, egui};
 
-use super::command::{JobCommand, Panel, Play, UiCommand, WindowCommand, WorldCommand};
 use super::jobs::Jobs;
 use super::resolution::{RenderScale, SceneImage};
 use super::session::{Player, Session};
 use super::{Speed, Stats};
+use crate::command::{JobCommand, Panel, Play, UiCommand, WindowCommand, WorldCommand};
 use crate::scene::SceneFile;
 use crate::sim::drive::{SimLoad, SimMode, SimRate};
 use crate::sim::{AttemptCycle, Outcome, SimClock, SimSettings};

@@ -7,8 +7,8 @@ use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
 use bevy::window::PrimaryWindow;
 
-use super::command::{self, UiCommand};
 use super::session::Session;
+use crate::command::{self, UiCommand};
 use crate::objects::{ObjectDef, Shape};
 use crate::sim::{Destination, Ground, SimSettings, Theme};
 

@@ -112,7 +112,12 @@ impl std::fmt::Display for Unverified {
 
 /// The manifest of unit `id` as it lies on disk (not checked).
 pub fn read_manifest(dir: &Path, id: &str) -> Result<Manifest, Unverified> {
-    let text = std::fs::read(manifest_path(dir, id)).map_err(|_| Unverified::NotRun)?;
+    let path = manifest_path(dir, id);
+    if !path.exists() {
+        return Err(Unverified::NotRun);
+    }
+    let text = crate::limits::read_bounded(&path, crate::limits::MAX_MANIFEST_BYTES, "manifest")
+        .map_err(|e| Unverified::Corrupt(e.to_string()))?;
     serde_json::from_slice(&text).map_err(|e| Unverified::Corrupt(format!("manifest: {e}")))
 }
 
@@ -320,9 +325,15 @@ pub(crate) fn read_ron<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T,
     Ok(crate::error::ConfigError::read_ron(path)?)
 }
 
+/// The bytes of the JSON file at `path`, refused past [`crate::limits::MAX_MANIFEST_BYTES`].
+pub(crate) fn read_json_bytes(path: &Path) -> Result<Vec<u8>, SweepError> {
+    crate::limits::read_bounded(path, crate::limits::MAX_MANIFEST_BYTES, "JSON file")
+        .map_err(|e| SweepError::Config(e.into()))
+}
+
 /// Reads the JSON file at `path`.
 pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, SweepError> {
-    let bytes = std::fs::read(path).map_err(|e| SweepError::io(path, e))?;
+    let bytes = read_json_bytes(path)?;
     serde_json::from_slice(&bytes).map_err(|e| SweepError::Json {
         path: path.to_path_buf(),
         msg: e.to_string(),

@@ -377,7 +377,7 @@ impl Plan {
     /// `DIR/plan.sha256` or a unit is not what `sweep plan` writes.
     pub fn load(dir: &Path) -> Result<Self, SweepError> {
         let path = dir.join("plan.json");
-        let bytes = std::fs::read(&path).map_err(|e| SweepError::io(&path, e))?;
+        let bytes = super::outputs::read_json_bytes(&path)?;
         check_hash(dir, &path, &bytes)?;
         let plan: Plan = serde_json::from_slice(&bytes).map_err(|e| SweepError::Json {
             path: path.clone(),

@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use super::{Control, Feed, JobEnd, JobKind, Jobs};
 use crate::agents::stacking::{EvalJob, ScenePolicy, StackingError, evaluate};
+use crate::command::EvalCommand;
 use crate::dataset::record::EpisodeRecord;
-use crate::gui::command::EvalCommand;
 use crate::observe::{Observer, Report};
 use crate::recording::Context;
 use crate::scene::Scene;

@@ -12,7 +12,7 @@ use super::{Control, Feed, JobEnd, JobKind, Jobs};
 use crate::agents::stacking::{
     REWARD_SCALE, TrainJob, TrainOutcome, TrainPlan, TrainStart, train_preset,
 };
-use crate::gui::command::TrainCommand;
+use crate::command::TrainCommand;
 use crate::objects::ObjectDef;
 use crate::observe::{Observer, Observers, Report};
 use crate::recording::Context;

@@ -9,7 +9,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints};
 
 use super::novelty_form::Form;
 use super::plots::{self, HELD_OUT_LINE, START_LINE};
-use crate::gui::command::{JobCommand, UiCommand};
+use crate::command::{JobCommand, UiCommand};
 use crate::gui::jobs::curriculum::CurriculumFeed;
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::novelty::curriculum::{CurriculumRequest, CurriculumResult, OrderResult, Strategy};

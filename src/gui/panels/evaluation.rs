@@ -5,7 +5,7 @@ use bevy_egui::egui;
 
 use super::View;
 use super::plots::{self, EVAL_LINE};
-use crate::gui::command::{EvalCommand, JobCommand, UiCommand};
+use crate::command::{EvalCommand, JobCommand, UiCommand};
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::gui::recent::{self, Recent};
 use crate::sim::behaviour::{RunSummary, episode_rewards};

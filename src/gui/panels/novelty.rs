@@ -10,8 +10,8 @@ use egui_plot::{Bar, BarChart, HLine, Legend, Line, MarkerShape, Plot, PlotPoint
 use super::novelty_form::{Mode, dataset_ui, form_ui};
 use super::plots::{self, THRESHOLD_LINE};
 use crate::analysis::stats::wilson_ci95;
+use crate::command::{JobCommand, UiCommand};
 use crate::dataset::encode::FeatureSet;
-use crate::gui::command::{JobCommand, UiCommand};
 use crate::gui::jobs::novelty::{ExperimentView, NoveltyFeed};
 use crate::gui::jobs::{JobKind, Jobs, read};
 use crate::novelty::experiment::Truth;

@@ -7,8 +7,8 @@
 use bevy_egui::egui;
 
 use super::curriculum::CurriculumTab;
+use crate::command::{ImportCommand, JobCommand, UiCommand};
 use crate::dataset::encode::FeatureSet;
-use crate::gui::command::{ImportCommand, JobCommand, UiCommand};
 use crate::gui::jobs::{Jobs, read};
 use crate::gui::recent::{self, Recent};
 use crate::novelty::curriculum::CurriculumRequest;

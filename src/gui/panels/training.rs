@@ -9,7 +9,7 @@ use egui_plot::{Legend, Line, Plot, PlotPoints};
 use super::View;
 use super::plots::{self, TRAIN_LINE};
 use crate::agents::td3::Algorithm;
-use crate::gui::command::{JobCommand, TrainCommand, UiCommand};
+use crate::command::{JobCommand, TrainCommand, UiCommand};
 use crate::gui::jobs::train::TrainFeed;
 use crate::gui::jobs::{JobKind, Jobs, read};
 

@@ -392,12 +392,9 @@ impl JobCommand {
 /// Errors of reading a script.
 #[derive(Debug, thiserror::Error)]
 pub enum ScriptError {
-    #[error("{}: {source}", path.display())]
-    Read {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The file could not be read, is not UTF-8 or is larger than a script can be.
+    #[error(transparent)]
+    Read(#[from] crate::limits::LimitError),
     #[error("{}:{line}:{column}: {message}", path.display())]
     Parse {
         path: PathBuf,
@@ -410,10 +407,7 @@ pub enum ScriptError {
 /// Reads a script: a RON list of commands, e.g. `[SelectObject("cube"), ClickAction(500.0, 500.0), Quit]`.
 /// Optional values are written bare (`steps: 300`, `Record("session.rrd")`).
 pub fn read_script(path: &Path) -> Result<Vec<UiCommand>, ScriptError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ScriptError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::limits::read_to_string_bounded(path, crate::limits::MAX_RON_BYTES, "script")?;
     // `steps: 300` for an optional value; `Train(preset: ..)` for a command of fields
     let commands: Vec<UiCommand> = ron::Options::default()
         .with_default_extension(
