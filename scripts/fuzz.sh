@@ -31,7 +31,7 @@ if [ ${#targets[@]} -eq 0 ]; then
 fi
 # One build of every target; its own target folder (the instrumented build shares nothing
 # with the project's).
-cargo +nightly fuzz build -O --debug-assertions --sanitizer none
+cargo +nightly fuzz build -O --debug-assertions --sanitizer none --codegen-units 16
 
 # The project's own files a target starts from (beside fuzz/seeds/TARGET, which holds
 # small outputs of stackplay's commands: a dataset, VoxSim logs, a plan, a policy.json).
@@ -56,7 +56,7 @@ run_one() {
   done
   local log="artifacts/$t/fuzz.log"
   set +e
-  cargo +nightly fuzz run -O --debug-assertions --sanitizer none "$t" "corpus/$t" -- \
+  cargo +nightly fuzz run -O --debug-assertions --sanitizer none --codegen-units 16 "$t" "corpus/$t" -- \
     -max_total_time="$seconds" -rss_limit_mb="$rss" -timeout=20 \
     -print_final_stats=1 >"$log" 2>&1
   local rc=$?

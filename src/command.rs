@@ -504,6 +504,25 @@ mod tests {
     }
 
     #[test]
+    fn a_script_too_large_or_not_a_file_is_one_error_and_is_not_read() {
+        let dir = tempfile::tempdir().expect("dir");
+        let big = dir.path().join("big.ron");
+        let f = std::fs::File::create(&big).expect("create");
+        // sparse: refused from its size, before a byte is read
+        f.set_len(crate::limits::MAX_RON_BYTES + 1).expect("size");
+        let e = read_script(&big).expect_err("too large").to_string();
+        assert_eq!(
+            e,
+            format!(
+                "{}: the file is larger than 16 MiB, the most a script may be",
+                big.display()
+            )
+        );
+        let e = read_script(dir.path()).expect_err("a folder").to_string();
+        assert!(e.ends_with("not a regular file"), "{e}");
+    }
+
+    #[test]
     fn a_bad_script_line_is_one_error_naming_the_file_and_line() {
         let dir = tempfile::tempdir().expect("dir");
         let bad = dir.path().join("bad.ron");
