@@ -40,8 +40,8 @@ pub struct CurriculumArgs {
     /// Features the classifier sees.
     #[arg(long, default_value = "all")]
     pub features: FeatureSet,
-    /// reference, paper or robust.
-    #[arg(long, default_value = "reference")]
+    /// robust, reference or paper.
+    #[arg(long, default_value = Protocol::default().name())]
     pub protocol: Protocol,
     /// The network that encodes the episodes: cnn or gru.
     #[arg(long, default_value = "cnn")]

@@ -50,9 +50,9 @@ pub struct NoveltyArgs {
     /// (mahalanobis, knn, energy, msp) against its own threshold.
     #[arg(long, default_value = "paper")]
     pub rule: DecisionRule,
-    /// reference (the notebooks), paper (the paper's text) or robust (the notebooks with a
-    /// remedy for uniform known classes).
-    #[arg(long, default_value = "reference")]
+    /// robust (the notebooks with a remedy for uniform known classes), reference (the
+    /// notebooks exactly) or paper (the paper's text).
+    #[arg(long, default_value = Protocol::default().name())]
     pub protocol: Protocol,
     /// The network that encodes the episodes: cnn (the paper's 1D-CNN) or gru (a GRU over
     /// the attempts, of the episode's true length).

@@ -84,6 +84,17 @@ impl Protocol {
     }
 }
 
+/// What a run uses unless told: `robust`. On our physics a greedy policy's cube episodes
+/// can be so alike that the known cube has no outliers, and the notebooks' method then
+/// calls any differing batch novel, the small cube included; with the remedy the paper's
+/// three findings hold for most training seeds (docs/sweeps.md). Where no known class is
+/// degenerate it gives the notebooks' verdicts; `reference` reproduces them exactly.
+impl Default for Protocol {
+    fn default() -> Self {
+        Protocol::Robust
+    }
+}
+
 impl TryFrom<String> for Protocol {
     type Error = String;
     fn try_from(s: String) -> Result<Self, String> {

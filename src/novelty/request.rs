@@ -68,7 +68,7 @@ impl Default for NoveltyRequest {
             reps: spec.reps,
             threshold: None,
             rule: spec.rule,
-            protocol: spec.protocol,
+            protocol: Protocol::default(),
             encoder: spec.encoder,
             batch: spec.batch,
             seed: spec.seed,

@@ -170,9 +170,10 @@ pub(super) fn curriculum_section(m: &mut String, o: &Outputs) {
     let _ = writeln!(m, "## Beyond the paper: a curriculum\n");
     let _ = writeln!(
         m,
-        "Starting from {} as known classes, the classifier meets {} in every order. A batch judged novel becomes a class (`finetune`: the head grows by one and training goes on; `retrain`: a fresh network on every class), one judged known joins the class it voted for; then the network trains on the classes as they stand. {} repetitions per order, T = {}; forgetting is the start classes' held-out accuracy lost from the first stage to the last. `stackplay curriculum --start {} --order all` runs it.\n",
+        "Starting from {} as known classes, the classifier meets {} in {}. A batch judged novel becomes a class (`finetune`: the head grows by one and training goes on; `retrain`: a fresh network on every class), one judged known joins the class it voted for; then the network trains on the classes as they stand. {} repetitions per order, T = {}; forgetting is the start classes' held-out accuracy lost from the first stage to the last. `stackplay curriculum --start {} --order all` runs it.\n",
         c.start.join(", "),
         c.candidates.join(", "),
+        orders_met(s.quick, c),
         s.curricula
             .values()
             .flat_map(|per| per.values())
@@ -186,6 +187,17 @@ pub(super) fn curriculum_section(m: &mut String, o: &Outputs) {
             orders_table(m, name, strategy, orders);
             by_position(m, &c.candidates, orders);
         }
+    }
+}
+
+/// Which orders the curriculum met, in words.
+fn orders_met(quick: bool, c: &super::plan::CurriculumStudy) -> String {
+    match (quick, c.quick_orders) {
+        (true, super::plan::QuickOrders::Rotations) => format!(
+            "the {} rotations of that list (`--quick`: each met once first and once last; without `--quick`, every order)",
+            c.candidates.len()
+        ),
+        _ => "every order".to_owned(),
     }
 }
 

@@ -21,6 +21,17 @@ fn columns<'a>(o: &'a Outputs, name: &str) -> Vec<(&'a str, &'a DatasetSummary)>
     cnn.into_iter().chain(others).collect()
 }
 
+/// The datasets the other encoders ran on (all of them, or with `--quick` those the study
+/// names in `quick.encoders_on`).
+pub(super) fn datasets(o: &Outputs) -> Vec<&str> {
+    o.summary
+        .datasets
+        .keys()
+        .filter(|n| o.summary.encoders.values().any(|per| per.contains_key(*n)))
+        .map(String::as_str)
+        .collect()
+}
+
 /// Wall seconds of the stage that ran the suite on `name` with `encoder`.
 fn seconds(o: &Outputs, name: &str, encoder: &str) -> Option<f64> {
     let stage = match encoder {
@@ -46,7 +57,23 @@ pub(super) fn section(m: &mut String, o: &Outputs) {
         o.suite.file.scored.join(", "),
         o.summary.threshold
     );
-    for name in o.summary.datasets.keys() {
+    let on = datasets(o);
+    let left: Vec<&str> = o
+        .summary
+        .datasets
+        .keys()
+        .map(String::as_str)
+        .filter(|n| !on.contains(n))
+        .collect();
+    if !left.is_empty() {
+        let _ = writeln!(
+            m,
+            "With `--quick` it runs on {} alone; `stackplay paper` without `--quick` adds {}.\n",
+            on.join(", "),
+            left.join(", ")
+        );
+    }
+    for name in on {
         table(m, o, name);
     }
 }

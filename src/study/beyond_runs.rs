@@ -69,7 +69,11 @@ pub(super) fn curricula(
         for strategy in Strategy::ALL {
             let spec = CurriculumSpec {
                 start: c.start.clone(),
-                orders: all_orders(&c.candidates),
+                orders: if quick {
+                    c.quick_orders.of(&c.candidates)
+                } else {
+                    all_orders(&c.candidates)
+                },
                 strategy,
                 features: FeatureSet::All,
                 protocol: study.file.protocol,

@@ -86,12 +86,7 @@ pub fn draw_all(o: &Outputs, dir: &Path) -> Result<Vec<Figure>, StudyError> {
             &|a| super::beyond_suite::bars(a, o, name),
         )?;
     }
-    for name in o
-        .summary
-        .datasets
-        .keys()
-        .filter(|_| !o.summary.encoders.is_empty())
-    {
+    for name in super::beyond_encoders::datasets(o) {
         sheet.put(
             &format!("encoders-{name}.svg"),
             format!(

@@ -26,7 +26,7 @@ pub struct PolicySpec {
 }
 
 /// The reduced sizes of `--quick`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct QuickSizes {
     /// Training timesteps of every policy.
@@ -41,6 +41,10 @@ pub struct QuickSizes {
     /// first look may stop sooner than the full run.
     #[serde(default)]
     pub until_loss: Option<f32>,
+    /// The datasets the other encoders (`encoders`) run on with `--quick` (absent: every
+    /// dataset, as the full run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoders_on: Option<Vec<String>>,
 }
 
 /// The sizes a run uses, from the study file (or its `quick` sizes).
@@ -179,6 +183,36 @@ pub struct CurriculumStudy {
     /// novelty repetitions): 2 strategies x n! orders x stages trainings add up.
     #[serde(default = "one")]
     pub quick_reps: usize,
+    /// The orders met with `--quick`: every order (`All`, the full run's) or the candidates'
+    /// rotations (`Rotations`: n orders, each candidate once in each place).
+    #[serde(default)]
+    pub quick_orders: QuickOrders,
+}
+
+/// Which orders of its candidates a quick curriculum meets.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum QuickOrders {
+    /// Every order (n! of them), as the full run.
+    #[default]
+    All,
+    /// The n rotations of the candidates' list: each candidate met once first, once last.
+    Rotations,
+}
+
+impl QuickOrders {
+    /// The orders of `candidates` this choice meets.
+    pub fn of(self, candidates: &[String]) -> Vec<Vec<String>> {
+        match self {
+            Self::All => crate::novelty::curriculum::all_orders(candidates),
+            Self::Rotations => (0..candidates.len().max(1))
+                .map(|i| {
+                    let mut o = candidates.to_vec();
+                    o.rotate_left(i); // i < len, or 0 for no candidates
+                    o
+                })
+                .collect(),
+        }
+    }
 }
 
 fn one() -> usize {
@@ -216,6 +250,21 @@ impl Study {
             p.scene.clone_from(&scene);
         }
         Ok(self)
+    }
+
+    /// The datasets the other encoders run on: all of `datasets`, or with `quick` those
+    /// of `quick.encoders_on` where the study names them.
+    pub fn encoder_datasets(
+        &self,
+        quick: bool,
+        datasets: &[(String, crate::dataset::Dataset)],
+    ) -> Vec<(String, crate::dataset::Dataset)> {
+        let on = self.file.quick.encoders_on.as_ref().filter(|_| quick);
+        datasets
+            .iter()
+            .filter(|(n, _)| on.is_none_or(|on| on.contains(n)))
+            .cloned()
+            .collect()
     }
 
     /// The sizes of a run: the study's, or its `quick` ones, with `reps` repetitions where given.
@@ -309,6 +358,13 @@ fn check(path: &Path, f: &StudyFile) -> Result<(), ConfigError> {
             f.beyond
                 .iter()
                 .flat_map(|b| b.on.iter().map(|n| ("beyond.on", n))),
+        )
+        .chain(
+            f.quick
+                .encoders_on
+                .iter()
+                .flatten()
+                .map(|n| ("quick.encoders_on", n)),
         );
     for (field, name) in runs_on {
         if !f.policies.iter().any(|p| p.evaluate && &p.name == name) {
@@ -379,6 +435,28 @@ mod tests {
         let e = Study::load(&path).expect_err("a broken study").to_string();
         let _ = std::fs::remove_dir_all(&dir);
         e
+    }
+
+    #[test]
+    fn quick_rotations_meet_each_candidate_once_in_each_place() {
+        let c: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
+        let r = QuickOrders::Rotations.of(&c);
+        assert_eq!(r, [["a", "b", "c"], ["b", "c", "a"], ["c", "a", "b"]]);
+        assert_eq!(QuickOrders::All.of(&c).len(), 6);
+        assert_eq!(QuickOrders::Rotations.of(&[]), [Vec::<String>::new()]);
+    }
+
+    #[test]
+    fn a_quick_encoder_dataset_that_is_not_evaluated_is_refused() {
+        let e = load_error(
+            "encoders_on: Some([\"imprecise\"])",
+            "encoders_on: Some([\"perturbed\"])",
+            "encoders-on",
+        );
+        assert!(
+            e.contains("`quick.encoders_on`") && e.contains("perturbed"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -267,13 +267,16 @@ fn stages(
         .iter()
         .filter(|e| **e != EncoderKind::Cnn)
     {
+        let on = study.encoder_datasets(opts.quick, &datasets);
         let (summaries, _) = judge_datasets(
             study,
             (opts, sz),
             &suite,
             encoder,
-            &datasets,
-            voxsim.as_ref(),
+            &on,
+            voxsim
+                .as_ref()
+                .filter(|_| !opts.quick || study.file.quick.encoders_on.is_none()),
             None,
             observer,
         )?;

@@ -109,20 +109,33 @@ fn check_figures(dir: &Path, report: &str) {
         );
         seen += 1;
     }
-    // training, 2 evaluations, 2 CCA maps + average + paper, 5 per dataset, and the
-    // experiments beyond the paper and the encoders' comparison on both datasets
+    // training, 2 evaluations, 2 CCA maps + average + paper, 5 per dataset, the
+    // experiments beyond the paper on both datasets, the encoders' comparison on the one
+    // `--quick` runs it on
     assert_eq!(
         seen,
-        1 + 2 + 2 + 2 + 2 * 5 + 2 + 2,
+        1 + 2 + 2 + 2 + 2 * 5 + 2 + 1,
         "figures in {}",
         dir.display()
     );
 }
 
 /// The suite again with the GRU (the study's `encoders`): every experiment of the CNN's
-/// run, on both datasets.
-fn check_encoders(v: &serde_json::Value) {
-    for ds in ["accurate", "imprecise"] {
+/// run, with `--quick` on the imprecise dataset alone (the study's `quick.encoders_on`),
+/// and the report says which run adds the other.
+fn check_encoders(v: &serde_json::Value, report: &str) {
+    assert!(
+        v["encoders"]["gru"].get("accurate").is_none(),
+        "--quick runs the GRU on imprecise alone: {}",
+        v["encoders"]["gru"]
+    );
+    assert!(
+        report.contains(
+            "With `--quick` it runs on imprecise alone; `stackplay paper` without `--quick` adds accurate."
+        ),
+        "the report names the run that adds the other dataset"
+    );
+    for ds in ["imprecise"] {
         let cnn = v["datasets"][ds]["experiments"].as_object().expect("cnn");
         let gru = v["encoders"]["gru"][ds]["experiments"]
             .as_object()
@@ -284,12 +297,21 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
             v["datasets"]["imprecise"]
         );
     }
-    // the curriculum: every order of the three candidates, with both strategies
+    // the curriculum, with both strategies: with --quick the three rotations of the
+    // candidates (the study's `quick_orders`), each candidate once in each place
     for strategy in ["finetune", "retrain"] {
         let orders = v["curricula"]["imprecise"][strategy]
             .as_array()
             .expect("curriculum orders");
-        assert_eq!(orders.len(), 6, "{strategy}");
+        assert_eq!(orders.len(), 3, "{strategy}");
+        for place in 0..3 {
+            let mut at: Vec<&str> = orders
+                .iter()
+                .map(|o| o["order"][place].as_str().expect("name"))
+                .collect();
+            at.sort_unstable();
+            assert_eq!(at, ["capsule", "cylinder", "small_cube"], "place {place}");
+        }
         for o in orders {
             let stages = o["stages"].as_array().expect("stages");
             assert_eq!(stages.len(), 3);
@@ -313,8 +335,8 @@ fn paper_quick_writes_a_report_whose_findings_follow_from_its_numbers() {
         }
     }
     check_beyond(&v);
-    check_encoders(&v);
     let report = std::fs::read_to_string(dir.join("report.md")).expect("report.md");
+    check_encoders(&v, &report);
     assert!(
         report.contains("(2022)") && report.contains("arXiv:2204.08107"),
         "the report names what to cite"

@@ -76,7 +76,7 @@ impl Default for Form {
             auto: false,
             alpha: DEFAULT_ALPHA,
             rule: DecisionRule::Paper,
-            protocol: Protocol::Reference,
+            protocol: Protocol::default(),
             encoder: EncoderKind::Cnn,
             seed: 0,
             epochs: 500,

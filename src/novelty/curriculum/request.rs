@@ -60,7 +60,7 @@ impl Default for CurriculumRequest {
             strategy: Strategy::Finetune,
             threshold: None,
             features: FeatureSet::All,
-            protocol: Protocol::Reference,
+            protocol: Protocol::default(),
             encoder: EncoderKind::Cnn,
             reps: 10,
             seed: 0,
