@@ -631,6 +631,8 @@ fn the_novelty_panel_detects_novelty_and_a_stopped_job_leaves_no_files() {
         "cube,sphere",
         "--reps",
         "1",
+        "--protocol",
+        "reference",
         "--quiet",
         "--out",
         s(&cli),
