@@ -1,8 +1,4 @@
 //! A dataset's CSV: the header, every field, the episodes' order (its manifest valid).
 #![no_main]
 const MANIFEST: &[u8] = include_bytes!("../seeds/dataset_manifest/manifest.json");
-libfuzzer_sys::fuzz_target!(|data: &[u8]| {
-    stackplay_fuzz::put("dataset/manifest.json", MANIFEST);
-    stackplay_fuzz::put("dataset/cube.csv", data);
-    let _ = stackplay::dataset::Dataset::load(&stackplay_fuzz::world().join("dataset"));
-});
+libfuzzer_sys::fuzz_target!(|data: &[u8]| stackplay_fuzz::load_dataset(MANIFEST, data));

@@ -33,6 +33,14 @@ fn copy_dir(from: &Path, to: &Path) {
     }
 }
 
+/// Loads the dataset folder of `manifest` (its `manifest.json`) and `csv` (the `cube.csv`
+/// it names), as `Dataset::load` does for every command that reads a dataset.
+pub fn load_dataset(manifest: &[u8], csv: &[u8]) {
+    put("dataset/manifest.json", manifest);
+    put("dataset/cube.csv", csv);
+    let _ = stackplay::dataset::Dataset::load(&world().join("dataset"));
+}
+
 /// Writes `bytes` as `rel` inside the fuzzing folder and returns its path.
 pub fn put(rel: &str, bytes: &[u8]) -> PathBuf {
     let path = world().join(rel);

@@ -252,19 +252,10 @@ impl Study {
         Ok(self)
     }
 
-    /// The datasets the other encoders run on: all of `datasets`, or with `quick` those
-    /// of `quick.encoders_on` where the study names them.
-    pub fn encoder_datasets(
-        &self,
-        quick: bool,
-        datasets: &[(String, crate::dataset::Dataset)],
-    ) -> Vec<(String, crate::dataset::Dataset)> {
-        let on = self.file.quick.encoders_on.as_ref().filter(|_| quick);
-        datasets
-            .iter()
-            .filter(|(n, _)| on.is_none_or(|on| on.contains(n)))
-            .cloned()
-            .collect()
+    /// With `quick`, the datasets `quick.encoders_on` limits the other encoders to; `None`:
+    /// every dataset, the VoxSim logs included.
+    pub fn encoders_only_on(&self, quick: bool) -> Option<&[String]> {
+        self.file.quick.encoders_on.as_deref().filter(|_| quick)
     }
 
     /// The sizes of a run: the study's, or its `quick` ones, with `reps` repetitions where given.

@@ -155,12 +155,12 @@ type Judged = (
 /// Runs the suite with `encoder` on each of our datasets (the study's protocol) and on the
 /// VoxSim logs (their protocol, every epoch, as the notebooks ran them).
 #[allow(clippy::too_many_arguments)]
-fn judge_datasets(
+fn judge_datasets<'a>(
     study: &Study,
     (opts, sz): (&StudyOptions, Sizes),
     suite: &Suite,
     encoder: EncoderKind,
-    datasets: &[(String, Dataset)],
+    datasets: impl IntoIterator<Item = &'a (String, Dataset)>,
     voxsim: Option<&Voxsim>,
     recorder: Option<&Recorder>,
     observer: &dyn Observer,
@@ -170,7 +170,7 @@ fn judge_datasets(
         ..experiment_template(sz, study.file.threshold, opts.seed)
     };
     let mut runs: Vec<(&str, &Dataset, Protocol, Option<f32>, String)> = datasets
-        .iter()
+        .into_iter()
         .map(|(n, d)| {
             let source = format!("policy {n}");
             (n.as_str(), d, study.file.protocol, sz.until_loss, source)
@@ -261,22 +261,22 @@ fn stages(
         super::beyond_runs::curricula(study, (opts.quick, opts.seed), sz, &datasets, observer)?;
     let beyond = super::beyond_runs::beyond_experiments(study, sz, opts.seed, &datasets, observer)?;
     let mut encoders = BTreeMap::new();
+    let only_on = study.encoders_only_on(opts.quick);
     for &encoder in study
         .file
         .encoders
         .iter()
         .filter(|e| **e != EncoderKind::Cnn)
     {
-        let on = study.encoder_datasets(opts.quick, &datasets);
         let (summaries, _) = judge_datasets(
             study,
             (opts, sz),
             &suite,
             encoder,
-            &on,
-            voxsim
-                .as_ref()
-                .filter(|_| !opts.quick || study.file.quick.encoders_on.is_none()),
+            datasets
+                .iter()
+                .filter(|(n, _)| only_on.is_none_or(|on| on.contains(n))),
+            voxsim.as_ref().filter(|_| only_on.is_none()),
             None,
             observer,
         )?;

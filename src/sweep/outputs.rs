@@ -113,11 +113,15 @@ impl std::fmt::Display for Unverified {
 /// The manifest of unit `id` as it lies on disk (not checked).
 pub fn read_manifest(dir: &Path, id: &str) -> Result<Manifest, Unverified> {
     let path = manifest_path(dir, id);
-    if !path.exists() {
-        return Err(Unverified::NotRun);
-    }
     let text = crate::limits::read_bounded(&path, crate::limits::MAX_MANIFEST_BYTES, "manifest")
-        .map_err(|e| Unverified::Corrupt(e.to_string()))?;
+        .map_err(|e| match e {
+            crate::limits::LimitError::Io { source, .. }
+                if source.kind() == std::io::ErrorKind::NotFound =>
+            {
+                Unverified::NotRun
+            }
+            other => Unverified::Corrupt(other.to_string()),
+        })?;
     serde_json::from_slice(&text).map_err(|e| Unverified::Corrupt(format!("manifest: {e}")))
 }
 
